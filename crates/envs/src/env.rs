@@ -1,0 +1,119 @@
+//! The environment interface: [`EnvSpec`], [`MultiAgentEnv`] and the values a step returns.
+
+use crate::seeding::EnvRng;
+
+/// Static description of an environment: sizes of every buffer it writes.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct EnvSpec {
+    /// Registry name, e.g. `pass/GUD`.
+    pub name: String,
+    /// Number of agents N.
+    pub n_agents: usize,
+    /// Length of one agent's observation.
+    pub obs_dim: usize,
+    /// Length of the global state (for centralised critics).
+    pub state_dim: usize,
+    /// Number of discrete actions per agent.
+    pub n_actions: usize,
+    /// Step limit after which an episode is truncated.
+    pub episode_limit: usize,
+}
+
+/// Caller-owned output buffers for one environment.
+///
+/// `obs` is `[N × obs_dim]`, `state` is `[state_dim]`, `avail` is `[N × n_actions]`
+/// (true = the action is legal).
+pub struct Views<'a> {
+    /// Per-agent observations, agent-major.
+    pub obs: &'a mut [f32],
+    /// Global state.
+    pub state: &'a mut [f32],
+    /// Per-agent available-action masks, agent-major.
+    pub avail: &'a mut [bool],
+}
+
+/// Typed statistics of one finished episode.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EpisodeMetrics {
+    /// Whether the task was solved (GridWorld: all agents in the target; combat: won).
+    pub success: bool,
+    /// Team return: the sum of the shared reward over the episode.
+    pub episode_return: f32,
+    /// Number of steps taken.
+    pub length: u32,
+    /// Suite-specific values, named by [`MultiAgentEnv::metric_names`].
+    pub extra: [f32; EpisodeMetrics::MAX_EXTRA],
+}
+
+impl EpisodeMetrics {
+    /// Capacity of [`EpisodeMetrics::extra`].
+    pub const MAX_EXTRA: usize = 8;
+}
+
+/// What one step returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutcome {
+    /// Shared team reward of this step.
+    pub reward: f32,
+    /// The episode ended in a terminal state (no bootstrapping).
+    pub terminated: bool,
+    /// The episode hit its step limit (bootstrap from the final observation).
+    pub truncated: bool,
+    /// Present exactly on the step that ends an episode.
+    pub metrics: Option<EpisodeMetrics>,
+}
+
+impl StepOutcome {
+    /// Whether the episode ended on this step.
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// A cooperative multi-agent environment with a shared team reward.
+///
+/// Implementations must not allocate in [`MultiAgentEnv::step`]; every buffer is caller-owned.
+pub trait MultiAgentEnv: Send {
+    /// Buffer sizes and limits.
+    fn spec(&self) -> &EnvSpec;
+
+    /// Names of the values in [`EpisodeMetrics::extra`], in order.
+    fn metric_names(&self) -> &'static [&'static str];
+
+    /// Starts an episode whose randomness is fully determined by `seed`, and writes the first views.
+    fn reset(&mut self, seed: u64, out: Views<'_>);
+
+    /// Applies one action per agent (each legal under the last mask) and writes the next views.
+    fn step(&mut self, actions: &[usize], out: Views<'_>) -> StepOutcome;
+
+    /// A privileged scripted policy (it may read the true state), for tests and rendering.
+    fn scripted_actions(&mut self, rng: &mut EnvRng, actions: &mut [usize]);
+
+    /// The current frame as an RGB image.
+    fn render(&self) -> image::RgbImage;
+}
+
+/// Writes a uniformly random legal action for every agent, given the `[N × n_actions]` masks.
+///
+/// Agents with no legal action (which a conforming env never produces) get action 0.
+pub fn random_legal_actions(
+    avail: &[bool],
+    n_actions: usize,
+    rng: &mut EnvRng,
+    actions: &mut [usize],
+) {
+    use rand::Rng;
+    for (agent, mask) in actions.iter_mut().zip(avail.chunks_exact(n_actions)) {
+        let legal = mask.iter().filter(|&&ok| ok).count();
+        *agent = if legal == 0 {
+            0
+        } else {
+            let pick = rng.random_range(0..legal);
+            mask.iter()
+                .enumerate()
+                .filter(|(_, ok)| **ok)
+                .nth(pick)
+                .map_or(0, |(a, _)| a)
+        };
+    }
+}

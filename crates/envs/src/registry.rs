@@ -1,0 +1,116 @@
+//! Builds any registered environment from its name, e.g. `pass/GUD` or `pass/mace`.
+
+use crate::env::{EnvSpec, MultiAgentEnv};
+use crate::gridworld;
+
+/// Errors of environment construction.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// The name matches no registered environment.
+    #[error("unknown environment `{name}`{}; valid names: {}", suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default(), valid.join(", "))]
+    UnknownEnv {
+        /// The name asked for.
+        name: String,
+        /// The nearest valid name, if any is close.
+        suggestion: Option<String>,
+        /// Every valid name.
+        valid: Vec<String>,
+    },
+    /// The options describe an environment that cannot be built.
+    #[error("invalid environment configuration: {0}")]
+    InvalidConfig(String),
+}
+
+/// One suite of environments: its preset names and a constructor by name.
+struct Suite {
+    names: fn() -> Vec<String>,
+    build: fn(&str) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>>,
+}
+
+/// Every suite the registry knows.
+const SUITES: &[Suite] = &[Suite {
+    names: gridworld::preset_names,
+    build: gridworld::build,
+}];
+
+/// A registered environment and its spec.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EnvInfo {
+    /// Buffer sizes and limits (its `name` is the registry name).
+    #[serde(flatten)]
+    pub spec: EnvSpec,
+    /// Names of the suite-specific episode metrics.
+    pub metrics: Vec<&'static str>,
+}
+
+/// Every registered environment name, suite by suite.
+pub fn names() -> Vec<String> {
+    SUITES.iter().flat_map(|s| (s.names)()).collect()
+}
+
+/// Builds the environment registered as `name`.
+pub fn make_env(name: &str) -> Result<Box<dyn MultiAgentEnv>, EnvError> {
+    SUITES
+        .iter()
+        .find_map(|s| (s.build)(name))
+        .unwrap_or_else(|| Err(unknown(name)))
+}
+
+/// Every registered environment with its spec.
+pub fn list() -> Vec<EnvInfo> {
+    names()
+        .iter()
+        .map(|n| {
+            let env = make_env(n).expect("registered presets build");
+            EnvInfo {
+                spec: env.spec().clone(),
+                metrics: env.metric_names().to_vec(),
+            }
+        })
+        .collect()
+}
+
+fn unknown(name: &str) -> EnvError {
+    let valid = names();
+    let lower = name.to_ascii_lowercase();
+    let suggestion = valid
+        .iter()
+        .map(|v| (strsim::levenshtein(&lower, &v.to_ascii_lowercase()), v))
+        .min_by_key(|(d, _)| *d)
+        .filter(|(d, _)| *d <= name.len().max(3) / 2)
+        .map(|(_, v)| v.clone());
+    EnvError::UnknownEnv {
+        name: name.to_string(),
+        suggestion,
+        valid,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_name_lists_valid_ones_and_suggests_nearest() {
+        let err = make_env("pass/GDU").err().expect("unknown env must fail");
+        let msg = err.to_string();
+        assert!(msg.contains("pass/GUD"), "{msg}");
+        assert!(msg.contains("secretroom/TCB"), "{msg}");
+        match err {
+            EnvError::UnknownEnv { suggestion, .. } => {
+                assert_eq!(suggestion.as_deref(), Some("pass/GUD"))
+            }
+            other => panic!("wrong error {other}"),
+        }
+    }
+
+    #[test]
+    fn every_name_builds_with_its_own_name() {
+        for info in list() {
+            assert_eq!(
+                make_env(&info.spec.name).unwrap().spec().name,
+                info.spec.name
+            );
+        }
+    }
+}
