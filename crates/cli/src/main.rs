@@ -1,1 +1,51 @@
-fn main() {}
+//! `evagen`: train, evaluate, compare and benchmark MARL methods on evagen's environments.
+
+mod bench;
+mod envs;
+mod render;
+
+use clap::{Parser, Subcommand};
+
+/// Decentralised multi-agent RL under partial observation: EVA-Gen and its baselines.
+#[derive(Parser)]
+#[command(name = "evagen", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List every registered environment and preset with its sizes.
+    Envs(envs::EnvsArgs),
+    /// Measure throughput.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+    /// Render one episode of an environment as an animated GIF.
+    Render(render::RenderArgs),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Env-steps/s and agent-steps/s of a vectorised env under random legal actions.
+    Env(bench::BenchEnvArgs),
+}
+
+/// Runs the CLI; errors are printed with their causes (no backtrace) and exit with status 1.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Envs(args) => envs::run(&args),
+        Command::Bench(BenchCommand::Env(args)) => bench::run_env(&args),
+        Command::Render(args) => render::run(&args),
+    }
+}

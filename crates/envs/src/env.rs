@@ -96,24 +96,17 @@ pub trait MultiAgentEnv: Send {
 /// Writes a uniformly random legal action for every agent, given the `[N × n_actions]` masks.
 ///
 /// Agents with no legal action (which a conforming env never produces) get action 0.
-pub fn random_legal_actions(
-    avail: &[bool],
-    n_actions: usize,
-    rng: &mut EnvRng,
-    actions: &mut [usize],
-) {
+pub fn random_legal_actions(avail: &[bool], n_actions: usize, rng: &mut EnvRng, actions: &mut [usize]) {
     use rand::Rng;
     for (agent, mask) in actions.iter_mut().zip(avail.chunks_exact(n_actions)) {
         let legal = mask.iter().filter(|&&ok| ok).count();
-        *agent = if legal == 0 {
-            0
-        } else {
-            let pick = rng.random_range(0..legal);
-            mask.iter()
-                .enumerate()
-                .filter(|(_, ok)| **ok)
-                .nth(pick)
-                .map_or(0, |(a, _)| a)
+        *agent = match legal {
+            0 => 0,
+            l if l == n_actions => rng.random_range(0..n_actions),
+            l => {
+                let pick = rng.random_range(0..l);
+                mask.iter().enumerate().filter(|(_, ok)| **ok).nth(pick).map_or(0, |(a, _)| a)
+            }
         };
     }
 }

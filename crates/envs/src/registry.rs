@@ -21,17 +21,17 @@ pub enum EnvError {
     InvalidConfig(String),
 }
 
+/// A suite's constructor: `None` when the name is not one of the suite's.
+type Build = fn(&str) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>>;
+
 /// One suite of environments: its preset names and a constructor by name.
 struct Suite {
     names: fn() -> Vec<String>,
-    build: fn(&str) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>>,
+    build: Build,
 }
 
 /// Every suite the registry knows.
-const SUITES: &[Suite] = &[Suite {
-    names: gridworld::preset_names,
-    build: gridworld::build,
-}];
+const SUITES: &[Suite] = &[Suite { names: gridworld::preset_names, build: gridworld::build }];
 
 /// A registered environment and its spec.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -50,10 +50,7 @@ pub fn names() -> Vec<String> {
 
 /// Builds the environment registered as `name`.
 pub fn make_env(name: &str) -> Result<Box<dyn MultiAgentEnv>, EnvError> {
-    SUITES
-        .iter()
-        .find_map(|s| (s.build)(name))
-        .unwrap_or_else(|| Err(unknown(name)))
+    SUITES.iter().find_map(|s| (s.build)(name)).unwrap_or_else(|| Err(unknown(name)))
 }
 
 /// Every registered environment with its spec.
@@ -62,10 +59,7 @@ pub fn list() -> Vec<EnvInfo> {
         .iter()
         .map(|n| {
             let env = make_env(n).expect("registered presets build");
-            EnvInfo {
-                spec: env.spec().clone(),
-                metrics: env.metric_names().to_vec(),
-            }
+            EnvInfo { spec: env.spec().clone(), metrics: env.metric_names().to_vec() }
         })
         .collect()
 }
@@ -79,11 +73,7 @@ fn unknown(name: &str) -> EnvError {
         .min_by_key(|(d, _)| *d)
         .filter(|(d, _)| *d <= name.len().max(3) / 2)
         .map(|(_, v)| v.clone());
-    EnvError::UnknownEnv {
-        name: name.to_string(),
-        suggestion,
-        valid,
-    }
+    EnvError::UnknownEnv { name: name.to_string(), suggestion, valid }
 }
 
 #[cfg(test)]
@@ -107,10 +97,7 @@ mod tests {
     #[test]
     fn every_name_builds_with_its_own_name() {
         for info in list() {
-            assert_eq!(
-                make_env(&info.spec.name).unwrap().spec().name,
-                info.spec.name
-            );
+            assert_eq!(make_env(&info.spec.name).unwrap().spec().name, info.spec.name);
         }
     }
 }

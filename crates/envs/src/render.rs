@@ -17,14 +17,8 @@ pub fn fill_rect(img: &mut RgbImage, x0: i64, y0: i64, w: i64, h: i64, color: Rg
 /// Fills the disc of radius `r` around `(cx, cy)` (pixels), clipped to the image.
 pub fn fill_circle(img: &mut RgbImage, cx: f32, cy: f32, r: f32, color: Rgb<u8>) {
     let (iw, ih) = (img.width() as i64, img.height() as i64);
-    let (y0, y1) = (
-        ((cy - r).floor() as i64).max(0),
-        ((cy + r).ceil() as i64).min(ih - 1),
-    );
-    let (x0, x1) = (
-        ((cx - r).floor() as i64).max(0),
-        ((cx + r).ceil() as i64).min(iw - 1),
-    );
+    let (y0, y1) = (((cy - r).floor() as i64).max(0), ((cy + r).ceil() as i64).min(ih - 1));
+    let (x0, x1) = (((cx - r).floor() as i64).max(0), ((cx + r).ceil() as i64).min(iw - 1));
     for y in y0..=y1 {
         for x in x0..=x1 {
             let (dx, dy) = (x as f32 + 0.5 - cx, y as f32 + 0.5 - cy);
@@ -56,8 +50,8 @@ pub fn write_gif(path: &Path, frames: &[RgbImage], delay_ms: u32) -> image::Imag
     encoder.set_repeat(Repeat::Infinite)?;
     let delay = Delay::from_numer_denom_ms(delay_ms, 1);
     encoder.encode_frames(
-        frames.iter().map(|f| {
-            Frame::from_parts(DynamicImage::ImageRgb8(f.clone()).into_rgba8(), 0, 0, delay)
-        }),
+        frames
+            .iter()
+            .map(|f| Frame::from_parts(DynamicImage::ImageRgb8(f.clone()).into_rgba8(), 0, 0, delay)),
     )
 }

@@ -66,19 +66,11 @@ impl VecEnv {
     /// # Panics
     /// If `envs` is empty or the specs differ.
     pub fn new(envs: Vec<Box<dyn MultiAgentEnv>>, seed: u64, threads: usize) -> Self {
-        let spec = envs
-            .first()
-            .expect("VecEnv needs at least one env")
-            .spec()
-            .clone();
-        assert!(
-            envs.iter().all(|e| e.spec() == &spec),
-            "VecEnv envs must share one spec"
-        );
+        let spec = envs.first().expect("VecEnv needs at least one env").spec().clone();
+        assert!(envs.iter().all(|e| e.spec() == &spec), "VecEnv envs must share one spec");
         let metric_names = envs[0].metric_names();
         let e = envs.len();
-        let (agents_obs, agents_act) =
-            (spec.n_agents * spec.obs_dim, spec.n_agents * spec.n_actions);
+        let (agents_obs, agents_act) = (spec.n_agents * spec.obs_dim, spec.n_agents * spec.n_actions);
         let buf = Buffers {
             obs: vec![0.0; e * agents_obs],
             state: vec![0.0; e * spec.state_dim],
@@ -93,26 +85,11 @@ impl VecEnv {
         let lanes = envs
             .into_iter()
             .enumerate()
-            .map(|(k, env)| Lane {
-                env,
-                seeds: env_rng(seed, k as u64),
-                episode_seed: 0,
-            })
+            .map(|(k, env)| Lane { env, seeds: env_rng(seed, k as u64), episode_seed: 0 })
             .collect();
-        let pool = (threads > 1).then(|| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("rayon pool")
-        });
-        let mut venv = VecEnv {
-            spec,
-            metric_names,
-            lanes,
-            buf,
-            finished: Vec::with_capacity(e),
-            pool,
-        };
+        let pool = (threads > 1)
+            .then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("rayon pool"));
+        let mut venv = VecEnv { spec, metric_names, lanes, buf, finished: Vec::with_capacity(e), pool };
         venv.reset_all();
         venv
     }
@@ -133,11 +110,7 @@ impl VecEnv {
     /// Per-env sizes of the obs, state and mask buffers.
     fn dims(&self) -> (usize, usize, usize) {
         let s = &self.spec;
-        (
-            s.n_agents * s.obs_dim,
-            s.state_dim,
-            s.n_agents * s.n_actions,
-        )
+        (s.n_agents * s.obs_dim, s.state_dim, s.n_agents * s.n_actions)
     }
 
     /// Steps every env with `actions` (`[E × N]`), auto-resetting finished ones.
@@ -145,11 +118,7 @@ impl VecEnv {
     /// Returns the episodes that ended on this step.
     pub fn step(&mut self, actions: &[usize]) -> &[FinishedEpisode] {
         let n = self.spec.n_agents;
-        assert_eq!(
-            actions.len(),
-            self.lanes.len() * n,
-            "actions must be [E × N]"
-        );
+        assert_eq!(actions.len(), self.lanes.len() * n, "actions must be [E × N]");
         let (od, sd, ad) = self.dims();
         let b = &mut self.buf;
         match &self.pool {
@@ -170,11 +139,7 @@ impl VecEnv {
             ),
             Some(pool) => {
                 use rayon::prelude::*;
-                let per = self
-                    .lanes
-                    .len()
-                    .div_ceil(pool.current_num_threads() * 4)
-                    .max(1);
+                let per = self.lanes.len().div_ceil(pool.current_num_threads() * 4).max(1);
                 pool.install(|| {
                     self.lanes
                         .par_chunks_mut(per)
@@ -189,10 +154,7 @@ impl VecEnv {
                         .zip(b.truncated.par_chunks_mut(per))
                         .zip(b.ended.par_chunks_mut(per))
                         .for_each(
-                            |(
-                                (((((((((lanes, acts), obs), state), avail), fo), fs), r), te), tr),
-                                en,
-                            )| {
+                            |((((((((((lanes, acts), obs), state), avail), fo), fs), r), te), tr), en)| {
                                 let out = BlockBuffers {
                                     obs,
                                     state,
@@ -213,11 +175,7 @@ impl VecEnv {
         self.finished.clear();
         for k in 0..self.lanes.len() {
             if let Some((seed, metrics)) = b.ended[k] {
-                self.finished.push(FinishedEpisode {
-                    env: k,
-                    seed,
-                    metrics,
-                });
+                self.finished.push(FinishedEpisode { env: k, seed, metrics });
             }
         }
         &self.finished
@@ -297,14 +255,9 @@ fn step_block(lanes: &mut [Lane], actions: &[usize], out: BlockBuffers<'_>) {
     let sd = out.state.len() / lanes.len();
     let ad = out.avail.len() / lanes.len();
     for (k, lane) in lanes.iter_mut().enumerate() {
-        let (obs, state) = (
-            &mut out.obs[k * od..(k + 1) * od],
-            &mut out.state[k * sd..(k + 1) * sd],
-        );
+        let (obs, state) = (&mut out.obs[k * od..(k + 1) * od], &mut out.state[k * sd..(k + 1) * sd]);
         let avail = &mut out.avail[k * ad..(k + 1) * ad];
-        let r = lane
-            .env
-            .step(&actions[k * n..(k + 1) * n], Views { obs, state, avail });
+        let r = lane.env.step(&actions[k * n..(k + 1) * n], Views { obs, state, avail });
         out.reward[k] = r.reward;
         out.terminated[k] = r.terminated;
         out.truncated[k] = r.truncated;
@@ -312,9 +265,7 @@ fn step_block(lanes: &mut [Lane], actions: &[usize], out: BlockBuffers<'_>) {
         if r.done() {
             out.final_obs[k * od..(k + 1) * od].copy_from_slice(obs);
             out.final_state[k * sd..(k + 1) * sd].copy_from_slice(state);
-            let metrics = r
-                .metrics
-                .expect("an env must report metrics on the step that ends an episode");
+            let metrics = r.metrics.expect("an env must report metrics on the step that ends an episode");
             out.ended[k] = Some((lane.episode_seed, metrics));
             lane.reset(Views { obs, state, avail });
         }

@@ -79,13 +79,10 @@ impl Layout {
     /// The map of `task`.
     pub fn new(task: Task) -> Self {
         let mut walls = vec![false; CELLS];
-        let mut wall =
-            |cells: &mut dyn Iterator<Item = Cell>| cells.for_each(|c| walls[idx(c)] = true);
-        let vertical =
-            |rows: std::ops::RangeInclusive<usize>| rows.map(|x| (x, 15)).collect::<Vec<_>>();
-        let horizontal = |x: usize, cols: std::ops::RangeInclusive<usize>| {
-            cols.map(|y| (x, y)).collect::<Vec<_>>()
-        };
+        let mut wall = |cells: &mut dyn Iterator<Item = Cell>| cells.for_each(|c| walls[idx(c)] = true);
+        let vertical = |rows: std::ops::RangeInclusive<usize>| rows.map(|x| (x, 15)).collect::<Vec<_>>();
+        let horizontal =
+            |x: usize, cols: std::ops::RangeInclusive<usize>| cols.map(|y| (x, y)).collect::<Vec<_>>();
         // Bits of the real switches, by index.
         const S0: u8 = 1;
         const S1: u8 = 2;
@@ -95,17 +92,9 @@ impl Layout {
             Task::Pass => {
                 // Wall: column 15; door centre (15,15), radius G/10 = 3 → rows 12..18.
                 wall(&mut (0..GRID).map(|x| (x, 15)));
-                let door = Door {
-                    cells: vertical(12..=18),
-                    opened_by: S0 | S1,
-                };
+                let door = Door { cells: vertical(12..=18), opened_by: S0 | S1 };
                 // Dummies mirror the real switches through the centre: (26,5) lies in the left room.
-                (
-                    vec![door],
-                    vec![(3, 24), (24, 3)],
-                    vec![(4, 4), (3, 3)],
-                    vec![(26, 5), (5, 26)],
-                )
+                (vec![door], vec![(3, 24), (24, 3)], vec![(4, 4), (3, 3)], vec![(26, 5), (5, 26)])
             }
             Task::SecretRoom | Task::MultiRoom => {
                 wall(&mut (0..GRID).map(|x| (x, 15)));
@@ -118,43 +107,19 @@ impl Layout {
                 if task == Task::SecretRoom {
                     // Map 20: door k opens iff s0 or s_{k+1} is on.
                     let doors = vec![
-                        Door {
-                            cells: vertical(4..=6),
-                            opened_by: S0 | S1,
-                        },
-                        Door {
-                            cells: vertical(14..=16),
-                            opened_by: S0 | S2,
-                        },
-                        Door {
-                            cells: vertical(24..=26),
-                            opened_by: S0 | S3,
-                        },
+                        Door { cells: vertical(4..=6), opened_by: S0 | S1 },
+                        Door { cells: vertical(14..=16), opened_by: S0 | S2 },
+                        Door { cells: vertical(24..=26), opened_by: S0 | S3 },
                     ];
                     (doors, switches, vec![(4, 4), (3, 3)], dummy_sites)
                 } else {
                     // Map 33: the three vertical doors plus two horizontal ones (specs.md §1.4).
                     let doors = vec![
-                        Door {
-                            cells: vertical(4..=6),
-                            opened_by: S0,
-                        },
-                        Door {
-                            cells: vertical(14..=16),
-                            opened_by: S3,
-                        },
-                        Door {
-                            cells: vertical(24..=26),
-                            opened_by: S1,
-                        },
-                        Door {
-                            cells: horizontal(10, 21..=23),
-                            opened_by: S2,
-                        },
-                        Door {
-                            cells: horizontal(20, 21..=23),
-                            opened_by: S2,
-                        },
+                        Door { cells: vertical(4..=6), opened_by: S0 },
+                        Door { cells: vertical(14..=16), opened_by: S3 },
+                        Door { cells: vertical(24..=26), opened_by: S1 },
+                        Door { cells: horizontal(10, 21..=23), opened_by: S2 },
+                        Door { cells: horizontal(20, 21..=23), opened_by: S2 },
                     ];
                     (doors, switches, vec![(3, 3), (5, 3), (3, 5)], dummy_sites)
                 }
@@ -165,14 +130,7 @@ impl Layout {
                 walls[idx(c)] = false;
             }
         }
-        Layout {
-            task,
-            walls,
-            doors,
-            switches,
-            starts,
-            dummy_sites,
-        }
+        Layout { task, walls, doors, switches, starts, dummy_sites }
     }
 
     /// Whether `(x, y)` is inside the target area (MACE's success test for one agent).

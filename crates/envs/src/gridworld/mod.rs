@@ -85,17 +85,14 @@ impl GridConfig {
         if name == "mace" {
             return Some(Self::mace(task));
         }
-        PRESETS
-            .iter()
-            .find(|p| p.0 == name)
-            .map(|&(_, doors, sigma, dummy_ratio, coins)| GridConfig {
-                task,
-                doors,
-                sigma,
-                dummy_ratio,
-                coins,
-                trigger_flag: true,
-            })
+        PRESETS.iter().find(|p| p.0 == name).map(|&(_, doors, sigma, dummy_ratio, coins)| GridConfig {
+            task,
+            doors,
+            sigma,
+            dummy_ratio,
+            coins,
+            trigger_flag: true,
+        })
     }
 
     /// Number of dummy triggers this config places.
@@ -111,10 +108,7 @@ impl GridConfig {
 /// Every GridWorld registry name.
 pub fn preset_names() -> Vec<String> {
     let presets = PRESETS.iter().map(|p| p.0).chain(["mace"]);
-    Task::ALL
-        .iter()
-        .flat_map(|t| presets.clone().map(move |p| format!("{}/{p}", t.key())))
-        .collect()
+    Task::ALL.iter().flat_map(|t| presets.clone().map(move |p| format!("{}/{p}", t.key()))).collect()
 }
 
 /// Builds the GridWorld env registered as `name`, or `None` if the name is not a GridWorld one.
@@ -147,8 +141,7 @@ struct Tables {
 impl Tables {
     fn new(config: &GridConfig) -> Self {
         let layout = Layout::new(config.task);
-        let dummies: Vec<Cell> =
-            layout.dummy_sites[..config.n_dummies(layout.switches.len())].to_vec();
+        let dummies: Vec<Cell> = layout.dummy_sites[..config.n_dummies(layout.switches.len())].to_vec();
         let mut switch_cover = vec![0u8; CELLS];
         let mut trigger_near = vec![false; CELLS];
         let mut door_of = vec![u8::MAX; CELLS];
@@ -168,21 +161,20 @@ impl Tables {
                 }
                 let triggers = || layout.switches.iter().chain(&dummies);
                 trigger_near[idx(c)] = triggers().any(|&t| within(c, t, SWITCH_RADIUS));
-                let near_trigger =
-                    triggers().any(|&(tx, ty)| tx.abs_diff(x) <= 1 && ty.abs_diff(y) <= 1);
+                let near_trigger = triggers().any(|&(tx, ty)| tx.abs_diff(x) <= 1 && ty.abs_diff(y) <= 1);
                 if !layout.walls[idx(c)] && door_of[idx(c)] == u8::MAX && !near_trigger {
                     coin_sites.push(c);
                 }
             }
         }
-        Tables {
-            layout,
-            switch_cover,
-            trigger_near,
-            door_of,
-            dummies,
-            coin_sites,
-        }
+        Tables { layout, switch_cover, trigger_near, door_of, dummies, coin_sites }
+    }
+
+    /// Whether an agent may enter `cell` when the doors in bit set `doors_open` are open.
+    fn passable(&self, cell: Cell, doors_open: u32) -> bool {
+        let i = idx(cell);
+        let door = self.door_of[i];
+        !self.layout.walls[i] && (door == u8::MAX || doors_open & (1 << door) != 0)
     }
 }
 
@@ -200,6 +192,7 @@ pub struct GridWorld {
     /// Bit d: door d has ever opened this episode (for [`DoorRegime::Latch`]).
     doors_latched: u32,
     switches_on: u8,
+    /// Coins on a grid padded by one cell on each side (see [`padded`]), so neighbours need no bounds checks.
     coin_at: Vec<bool>,
     coins_left: usize,
     time: usize,
@@ -257,7 +250,7 @@ impl GridWorld {
             doors_open: 0,
             doors_latched: 0,
             switches_on: 0,
-            coin_at: vec![false; CELLS],
+            coin_at: vec![false; PADDED * PADDED],
             coins_left: 0,
             time: 0,
             target_reward: 0.0,
@@ -293,7 +286,7 @@ impl GridWorld {
     }
     /// Whether a coin lies on `cell` now.
     pub fn coin_at(&self, cell: Cell) -> bool {
-        self.coin_at[idx(cell)]
+        self.coin_at[padded(cell)]
     }
     /// Steps taken in this episode.
     pub fn time(&self) -> usize {
@@ -302,9 +295,7 @@ impl GridWorld {
 
     /// Whether an agent may enter `cell` under the current doors.
     pub fn passable(&self, cell: Cell) -> bool {
-        let i = idx(cell);
-        let door = self.tables.door_of[i];
-        !self.tables.layout.walls[i] && (door == u8::MAX || self.doors_open & (1 << door) != 0)
+        self.tables.passable(cell, self.doors_open)
     }
 
     fn start_episode(&mut self, seed: u64) {
@@ -319,8 +310,8 @@ impl GridWorld {
         let mut placed = 0;
         while placed < self.config.coins {
             let c = sites[self.rng.random_range(0..sites.len())];
-            if !self.coin_at[idx(c)] {
-                self.coin_at[idx(c)] = true;
+            if !self.coin_at[padded(c)] {
+                self.coin_at[padded(c)] = true;
                 placed += 1;
             }
         }
@@ -332,17 +323,9 @@ impl GridWorld {
     fn update_doors(&mut self) {
         let t = &self.tables;
         self.switches_on = self.pos.iter().fold(0, |m, &c| m | t.switch_cover[idx(c)]);
-        let triggered = t
-            .layout
-            .doors
-            .iter()
-            .enumerate()
-            .fold(0u32, |m, (d, door)| {
-                if door.opened_by & self.switches_on != 0 {
-                    m | 1 << d
-                } else {
-                    m
-                }
+        let triggered =
+            t.layout.doors.iter().enumerate().fold(0u32, |m, (d, door)| {
+                if door.opened_by & self.switches_on != 0 { m | 1 << d } else { m }
             });
         self.doors_latched |= triggered;
         let all = (1u32 << t.layout.doors.len()) - 1;
@@ -354,44 +337,36 @@ impl GridWorld {
     }
 
     fn write_views(&mut self, out: Views<'_>) {
-        let od = self.spec.obs_dim;
-        let k = self.tables.layout.doors.len();
-        let g = GRID as f32;
-        for (i, &(x, y)) in self.pos.iter().enumerate() {
-            let o = &mut out.obs[i * od..(i + 1) * od];
-            let (mut ox, mut oy) = (x as f32 / g, y as f32 / g);
-            if self.config.sigma > 0.0 {
-                ox = (ox + self.noise.sample(&mut self.rng)).clamp(0.0, 1.0);
-                oy = (oy + self.noise.sample(&mut self.rng)).clamp(0.0, 1.0);
-            }
-            o[0] = ox;
-            o[1] = oy;
-            for d in 0..k {
-                o[2 + d] = f32::from(self.doors_open & (1 << d) != 0);
-            }
-            if self.config.trigger_flag {
-                o[2 + k] = f32::from(self.tables.trigger_near[idx((x, y))]);
-            }
-        }
-        let s = &mut *out.state;
-        let n = self.pos.len();
-        for (i, &(x, y)) in self.pos.iter().enumerate() {
-            s[2 * i] = x as f32 / g;
-            s[2 * i + 1] = y as f32 / g;
-        }
-        for d in 0..k {
-            s[2 * n + d] = f32::from(self.doors_open & (1 << d) != 0);
-        }
+        let (n, k) = (self.pos.len(), self.tables.layout.doors.len());
         let n_sw = self.tables.layout.switches.len();
-        for j in 0..n_sw {
-            s[2 * n + k + j] = f32::from(self.switches_on & (1 << j) != 0);
+        let g = GRID as f32;
+        // State: [x_i/G, y_i/G per agent | door flags | switch flags | coins left / C | t / T].
+        let (positions, rest) = out.state.split_at_mut(2 * n);
+        let (door_flags, rest) = rest.split_at_mut(k);
+        let (switch_flags, rest) = rest.split_at_mut(n_sw);
+        for (p, &(x, y)) in positions.chunks_exact_mut(2).zip(&self.pos) {
+            p[0] = x as f32 / g;
+            p[1] = y as f32 / g;
         }
-        s[2 * n + k + n_sw] = if self.config.coins > 0 {
-            self.coins_left as f32 / self.config.coins as f32
-        } else {
-            0.0
-        };
-        s[2 * n + k + n_sw + 1] = self.time as f32 / EPISODE_LIMIT as f32;
+        write_bits(self.doors_open, door_flags);
+        write_bits(u32::from(self.switches_on), switch_flags);
+        rest[0] = if self.config.coins > 0 { self.coins_left as f32 / self.config.coins as f32 } else { 0.0 };
+        rest[1] = self.time as f32 / EPISODE_LIMIT as f32;
+        // Observation: [x/G, y/G (+ drift, clipped) | door flags | trigger flag].
+        for ((o, p), &cell) in
+            out.obs.chunks_exact_mut(self.spec.obs_dim).zip(positions.chunks_exact(2)).zip(&self.pos)
+        {
+            if self.config.sigma > 0.0 {
+                o[0] = (p[0] + self.noise.sample(&mut self.rng)).clamp(0.0, 1.0);
+                o[1] = (p[1] + self.noise.sample(&mut self.rng)).clamp(0.0, 1.0);
+            } else {
+                o[..2].copy_from_slice(p);
+            }
+            o[2..2 + k].copy_from_slice(door_flags);
+            if self.config.trigger_flag {
+                o[2 + k] = f32::from(self.tables.trigger_near[idx(cell)]);
+            }
+        }
         out.avail.fill(true);
     }
 
@@ -401,24 +376,32 @@ impl GridWorld {
             return 0.0;
         }
         let mut reward = 0.0;
-        for i in 0..self.pos.len() {
-            let (x, y) = self.pos[i];
-            let near = [
-                (x, y),
-                (x.wrapping_sub(1), y),
-                (x + 1, y),
-                (x, y.wrapping_sub(1)),
-                (x, y + 1),
-            ];
-            for (cx, cy) in near {
-                if cx < GRID && cy < GRID && self.coin_at[idx((cx, cy))] {
-                    self.coin_at[idx((cx, cy))] = false;
+        for &cell in &self.pos {
+            let c = padded(cell);
+            for near in [c, c - 1, c + 1, c - PADDED, c + PADDED] {
+                if self.coin_at[near] {
+                    self.coin_at[near] = false;
                     self.coins_left -= 1;
                     reward += COIN_REWARD;
                 }
             }
         }
         reward
+    }
+}
+
+/// Side of the padded coin grid.
+const PADDED: usize = GRID + 2;
+
+/// Index of `(x, y)` in a grid padded by one cell on each side.
+fn padded((x, y): Cell) -> usize {
+    (x + 1) * PADDED + y + 1
+}
+
+/// Writes bit `i` of `bits` as 0.0 / 1.0 into `out[i]`.
+fn write_bits(bits: u32, out: &mut [f32]) {
+    for (i, v) in out.iter_mut().enumerate() {
+        *v = f32::from(bits & (1 << i) != 0);
     }
 }
 
@@ -448,9 +431,10 @@ impl MultiAgentEnv for GridWorld {
     }
 
     fn step(&mut self, actions: &[usize], out: Views<'_>) -> StepOutcome {
-        for i in 0..self.pos.len() {
-            if let Some(next) = moved(self.pos[i], actions[i]).filter(|&c| self.passable(c)) {
-                self.pos[i] = next;
+        let (tables, doors_open) = (&self.tables, self.doors_open);
+        for (cell, &action) in self.pos.iter_mut().zip(actions) {
+            if let Some(next) = moved(*cell, action).filter(|&c| tables.passable(c, doors_open)) {
+                *cell = next;
             }
         }
         self.update_doors();
@@ -475,12 +459,7 @@ impl MultiAgentEnv for GridWorld {
                 extra,
             }
         });
-        StepOutcome {
-            reward: target + coin,
-            terminated,
-            truncated,
-            metrics,
-        }
+        StepOutcome { reward: target + coin, terminated, truncated, metrics }
     }
 
     fn scripted_actions(&mut self, _rng: &mut EnvRng, actions: &mut [usize]) {

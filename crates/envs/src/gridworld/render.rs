@@ -18,12 +18,7 @@ const SWITCH_ON: Rgb<u8> = Rgb([255, 220, 0]);
 const DUMMY: Rgb<u8> = Rgb([170, 90, 200]);
 const COIN: Rgb<u8> = Rgb([230, 170, 20]);
 /// Agent colours, by index.
-const AGENTS: [Rgb<u8>; 4] = [
-    Rgb([220, 40, 40]),
-    Rgb([40, 90, 220]),
-    Rgb([30, 160, 60]),
-    Rgb([240, 120, 0]),
-];
+const AGENTS: [Rgb<u8>; 4] = [Rgb([220, 40, 40]), Rgb([40, 90, 220]), Rgb([30, 160, 60]), Rgb([240, 120, 0])];
 
 /// The current frame of `env`; row x is drawn top to bottom, column y left to right.
 pub(super) fn frame(env: &GridWorld) -> RgbImage {
@@ -40,12 +35,7 @@ pub(super) fn frame(env: &GridWorld) -> RgbImage {
             c,
         )
     };
-    let centre = |(x, y): (usize, usize)| {
-        (
-            (y as f32 + 0.5) * CELL as f32,
-            (x as f32 + 0.5) * CELL as f32,
-        )
-    };
+    let centre = |(x, y): (usize, usize)| ((y as f32 + 0.5) * CELL as f32, (x as f32 + 0.5) * CELL as f32);
     for x in 0..GRID {
         for y in 0..GRID {
             if layout.walls[super::idx((x, y))] {
@@ -61,29 +51,11 @@ pub(super) fn frame(env: &GridWorld) -> RgbImage {
     }
     for (d, door) in layout.doors.iter().enumerate() {
         for &c in &door.cells {
-            rect(
-                &mut img,
-                c,
-                0,
-                if env.door_open(d) {
-                    DOOR_OPEN
-                } else {
-                    DOOR_CLOSED
-                },
-            );
+            rect(&mut img, c, 0, if env.door_open(d) { DOOR_OPEN } else { DOOR_CLOSED });
         }
     }
     for (k, &s) in layout.switches.iter().enumerate() {
-        rect(
-            &mut img,
-            s,
-            1,
-            if env.switch_on(k) {
-                SWITCH_ON
-            } else {
-                SWITCH_OFF
-            },
-        );
+        rect(&mut img, s, 1, if env.switch_on(k) { SWITCH_ON } else { SWITCH_OFF });
     }
     for &d in env.dummies() {
         rect(&mut img, d, 1, DUMMY);
@@ -92,13 +64,7 @@ pub(super) fn frame(env: &GridWorld) -> RgbImage {
         let (cx, cy) = centre(p);
         // Offset agents that share a cell so each stays visible.
         let shift = (i as f32 - 1.0) * CELL as f32 * 0.15;
-        fill_circle(
-            &mut img,
-            cx + shift,
-            cy + shift,
-            CELL as f32 * 0.38,
-            AGENTS[i % AGENTS.len()],
-        );
+        fill_circle(&mut img, cx + shift, cy + shift, CELL as f32 * 0.38, AGENTS[i % AGENTS.len()]);
     }
     img
 }

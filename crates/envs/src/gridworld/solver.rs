@@ -5,7 +5,7 @@
 //! - Pass: agent 0 holds the left switch until agent 1 holds the right one, then crosses.
 //! - SecretRoom: agent 0 holds the main switch s0 until agent 1 holds s1 in room 1, then enters.
 //! - MultiRoom: A holds s0 (door0) until B holds s1 in room 1 (door2); C enters room 3 and holds
-//!   s3 (door1); A enters room 2 and holds s2 (doors 3, 4); then B and C walk into room 2.
+//!   s3 (door1); A enters room 2 and holds s2 (doors 3, 4) for good; then B and C walk into room 2.
 
 use std::collections::VecDeque;
 
@@ -22,9 +22,8 @@ enum Goal {
 
 /// Writes the solver's action for every agent.
 pub(super) fn act(env: &GridWorld, actions: &mut [usize]) {
-    let holding = |agent: usize, switch: usize| {
-        env.tables.switch_cover[idx(env.pos[agent])] & (1 << switch) != 0
-    };
+    let holding =
+        |agent: usize, switch: usize| env.tables.switch_cover[idx(env.pos[agent])] & (1 << switch) != 0;
     for (agent, action) in actions.iter_mut().enumerate() {
         let goal = match (env.layout().task, agent) {
             (Task::Pass, 0) => {
@@ -44,7 +43,7 @@ pub(super) fn act(env: &GridWorld, actions: &mut [usize]) {
             }
             (Task::SecretRoom, _) => Goal::Hold(1),
             (Task::MultiRoom, 0) => {
-                if holding(1, 1) {
+                if holding(1, 1) || env.layout().in_target(env.pos[0]) {
                     Goal::Hold(2)
                 } else {
                     Goal::Hold(0)
@@ -76,9 +75,7 @@ fn step_towards(env: &GridWorld, at: Cell, goal: Goal) -> usize {
             let switch = env.layout().switches[k];
             if at == switch {
                 // Step to a free neighbour: still within radius 1, so the switch stays on.
-                (0..4)
-                    .find(|&a| moved(at, a).is_some_and(|c| env.passable(c)))
-                    .unwrap_or(0)
+                (0..4).find(|&a| moved(at, a).is_some_and(|c| env.passable(c))).unwrap_or(0)
             } else {
                 step_to_cell(env, at, switch)
             }

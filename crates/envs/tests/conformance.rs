@@ -1,0 +1,94 @@
+//! `MultiAgentEnv` conformance, run over every registered preset: buffer sizes match the spec,
+//! masks allow at least one action, `terminated` and `truncated` are never both set, metrics
+//! come exactly once per episode, observations are finite, and 10k random steps never panic.
+
+use evagen_envs::env::random_legal_actions;
+use evagen_envs::{VecEnv, env_rng, make_env, registry};
+
+const STEPS: usize = 10_000;
+
+#[test]
+fn every_preset_conforms() {
+    for name in registry::names() {
+        let mut env = make_env(&name).unwrap();
+        let spec = env.spec().clone();
+        assert!(
+            spec.n_agents > 0 && spec.obs_dim > 0 && spec.state_dim > 0 && spec.n_actions > 0,
+            "{name}: {spec:?}"
+        );
+        assert!(
+            env.metric_names().len() <= evagen_envs::EpisodeMetrics::MAX_EXTRA,
+            "{name}: too many metrics"
+        );
+        let (n, a) = (spec.n_agents, spec.n_actions);
+        // Sentinels reveal any slot an env forgets to write.
+        let mut obs = vec![f32::NAN; n * spec.obs_dim];
+        let mut state = vec![f32::NAN; spec.state_dim];
+        let mut avail = vec![false; n * a];
+        env.reset(11, evagen_envs::Views { obs: &mut obs, state: &mut state, avail: &mut avail });
+        let mut rng = env_rng(5, 0);
+        let mut actions = vec![0; n];
+        let (mut episodes, mut steps_in_episode, mut ret) = (0, 0u32, 0.0f32);
+        for t in 0..STEPS {
+            assert!(obs.iter().chain(&state).all(|v| v.is_finite()), "{name} step {t}: non-finite obs/state");
+            for (i, mask) in avail.chunks_exact(a).enumerate() {
+                assert!(mask.iter().any(|&ok| ok), "{name} step {t}: agent {i} has no legal action");
+            }
+            random_legal_actions(&avail, a, &mut rng, &mut actions);
+            let out = env
+                .step(&actions, evagen_envs::Views { obs: &mut obs, state: &mut state, avail: &mut avail });
+            steps_in_episode += 1;
+            ret += out.reward;
+            assert!(!(out.terminated && out.truncated), "{name} step {t}: terminated and truncated");
+            assert_eq!(
+                out.metrics.is_some(),
+                out.done(),
+                "{name} step {t}: metrics must come exactly at episode end"
+            );
+            assert!(steps_in_episode as usize <= spec.episode_limit, "{name}: episode exceeded its limit");
+            if let Some(m) = out.metrics {
+                assert_eq!(m.length, steps_in_episode, "{name}: episode length");
+                assert!(
+                    (m.episode_return - ret).abs() <= 1e-3 * ret.abs().max(1.0),
+                    "{name}: return {} vs summed {ret}",
+                    m.episode_return
+                );
+                assert_eq!(m.success, out.terminated && m.success, "{name}: success on a truncated episode");
+                episodes += 1;
+                steps_in_episode = 0;
+                ret = 0.0;
+                env.reset(
+                    t as u64,
+                    evagen_envs::Views { obs: &mut obs, state: &mut state, avail: &mut avail },
+                );
+            }
+        }
+        assert!(episodes > 0, "{name}: no episode ended in {STEPS} steps");
+    }
+}
+
+#[test]
+fn vec_env_buffers_match_spec_and_auto_reset() {
+    for name in registry::names() {
+        let envs = (0..3).map(|_| make_env(&name).unwrap()).collect();
+        let mut venv = VecEnv::new(envs, 1, 1);
+        let s = venv.spec().clone();
+        assert_eq!(venv.obs().len(), 3 * s.n_agents * s.obs_dim, "{name}");
+        assert_eq!(venv.state().len(), 3 * s.state_dim, "{name}");
+        assert_eq!(venv.avail().len(), 3 * s.n_agents * s.n_actions, "{name}");
+        let mut rng = env_rng(2, 0);
+        let mut actions = vec![0; 3 * s.n_agents];
+        let mut finished = 0;
+        for _ in 0..(s.episode_limit + 1) {
+            random_legal_actions(venv.avail(), s.n_actions, &mut rng, &mut actions);
+            let seeds: Vec<u64> = (0..3).map(|k| venv.episode_seed(k)).collect();
+            let ended = venv.step(&actions).to_vec();
+            for ep in ended {
+                assert_eq!(ep.seed, seeds[ep.env], "{name}: finished episode reports its own seed");
+                assert_ne!(venv.episode_seed(ep.env), ep.seed, "{name}: auto-reset draws a new seed");
+                finished += 1;
+            }
+        }
+        assert!(finished >= 3, "{name}: every env must end an episode within limit + 1 steps");
+    }
+}
