@@ -3,6 +3,7 @@
 mod bench;
 mod envs;
 mod render;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -23,12 +24,18 @@ enum Command {
     Bench(BenchCommand),
     /// Render one episode of an environment as an animated GIF.
     Render(render::RenderArgs),
+    /// Train an algorithm on an environment (or resume a run).
+    Train(train::TrainArgs),
+    /// Greedy evaluation of a run's newest checkpoint.
+    Eval(train::EvalArgs),
 }
 
 #[derive(Subcommand)]
 enum BenchCommand {
     /// Env-steps/s and agent-steps/s of a vectorised env under random legal actions.
     Env(bench::BenchEnvArgs),
+    /// Env-steps/s of the whole training loop (rollout + PPO update).
+    Train(train::BenchTrainArgs),
 }
 
 /// Runs the CLI; errors are printed with their causes (no backtrace) and exit with status 1.
@@ -47,5 +54,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Envs(args) => envs::run(&args),
         Command::Bench(BenchCommand::Env(args)) => bench::run_env(&args),
         Command::Render(args) => render::run(&args),
+        Command::Train(args) => train::run_train(&args),
+        Command::Eval(args) => train::run_eval(&args),
+        Command::Bench(BenchCommand::Train(args)) => train::run_bench_train(&args),
     }
 }

@@ -6,6 +6,7 @@
 //! environments in lockstep with auto-reset; [`registry`] builds any environment from a name
 //! such as `pass/GUD`.
 
+pub mod combat;
 pub mod env;
 pub mod gridworld;
 pub mod registry;

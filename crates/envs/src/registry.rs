@@ -1,7 +1,7 @@
 //! Builds any registered environment from its name, e.g. `pass/GUD` or `pass/mace`.
 
 use crate::env::{EnvSpec, MultiAgentEnv};
-use crate::gridworld;
+use crate::{combat, gridworld};
 
 /// Errors of environment construction.
 #[derive(Debug, thiserror::Error)]
@@ -31,7 +31,10 @@ struct Suite {
 }
 
 /// Every suite the registry knows.
-const SUITES: &[Suite] = &[Suite { names: gridworld::preset_names, build: gridworld::build }];
+const SUITES: &[Suite] = &[
+    Suite { names: gridworld::preset_names, build: gridworld::build },
+    Suite { names: combat::preset_names, build: combat::build },
+];
 
 /// A registered environment and its spec.
 #[derive(Debug, Clone, serde::Serialize)]

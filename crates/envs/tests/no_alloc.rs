@@ -2,6 +2,7 @@
 //! steps (with auto-resets) of every registered preset.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use evagen_envs::env::random_legal_actions;
@@ -11,17 +12,28 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Only the thread under test counts (the test harness allocates on its own threads).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.try_with(Cell::get).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 // SAFETY: forwards every call to the system allocator unchanged, only counting allocations.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -39,10 +51,12 @@ fn stepping_allocates_nothing() {
         let mut actions = vec![0; 4 * spec.n_agents];
         let before = ALLOCATIONS.load(Ordering::SeqCst);
         let mut episodes = 0;
+        COUNTING.with(|c| c.set(true));
         for _ in 0..2_000 {
             random_legal_actions(venv.avail(), spec.n_actions, &mut rng, &mut actions);
             episodes += venv.step(&actions).len();
         }
+        COUNTING.with(|c| c.set(false));
         let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
         assert_eq!(allocated, 0, "{name}: {allocated} heap allocations in 2000 steps");
         assert!(episodes > 0, "{name}: the loop must cover auto-resets");

@@ -1,5 +1,32 @@
 //! evagen: EVA-Gen and its baselines as recipes over one PPO core.
 //!
+//! - [`nn`]: the networks (MLP, GRU, actor-critic) on burn;
+//! - [`ppo`]: rollout storage, GAE, value normalisation, the clipped loss;
+//! - [`components`] and [`recipe`]: the component slots and the table of algorithms;
+//! - [`config`], [`trainer`], [`checkpoint`], [`run`]: the experiment runner.
+//!
 //! The environments live in [`envs`] (the `evagen-envs` crate).
+//!
+//! Cargo features (all opt-in; the default build is pure Rust on burn's Flex CPU backend):
+//! `x86-v4` (AVX-512 matrix kernels for Flex), `cuda` and `wgpu` (GPU backends, chosen at run
+//! time with the config key `device = "cuda"` / `"wgpu"`).
+
+#![warn(missing_docs)]
 
 pub use evagen_envs as envs;
+
+pub mod checkpoint;
+pub mod components;
+pub mod config;
+pub mod error;
+pub mod eva;
+pub mod nn;
+pub mod ppo;
+pub mod recipe;
+pub mod run;
+pub mod trainer;
+
+pub use config::Config;
+pub use error::Error;
+pub use recipe::{RECIPES, Recipe};
+pub use trainer::Trainer;

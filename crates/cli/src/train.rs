@@ -1,0 +1,207 @@
+//! `evagen train`, `evagen eval` and `evagen bench train`: thin fronts over `evagen::run`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use evagen::Config;
+use evagen::run::{self, Observer, Progress, RunOptions};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Options shared by `train` and `bench train` that resolve a config.
+#[derive(Args)]
+pub struct ConfigArgs {
+    /// Environment, e.g. `pass/CRB` (see `evagen envs`).
+    #[arg(long)]
+    env: Option<String>,
+    /// Algorithm: ippo | mappo.
+    #[arg(long)]
+    algo: Option<String>,
+    /// Run seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Total env steps.
+    #[arg(long)]
+    steps: Option<u64>,
+    /// A TOML config (defaults: configs/ppo.toml's values).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Override any config key, e.g. `--set ppo.lr=1e-3 --set network.gru=true`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+impl ConfigArgs {
+    /// Defaults ← `--config` ← `--set` ← the named flags.
+    fn resolve(&self) -> Result<Config> {
+        let mut sets = self.set.clone();
+        if let Some(env) = &self.env {
+            sets.push(format!("env=\"{env}\""));
+        }
+        if let Some(algo) = &self.algo {
+            sets.push(format!("algo=\"{algo}\""));
+        }
+        if let Some(seed) = self.seed {
+            sets.push(format!("seed={seed}"));
+        }
+        if let Some(steps) = self.steps {
+            sets.push(format!("steps={steps}"));
+        }
+        Ok(Config::resolve(self.config.as_deref(), &sets)?)
+    }
+}
+
+/// Arguments of `evagen train`.
+#[derive(Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Root of the run directories (`<out>/<task>/<preset>/<algo>/seed<k>/`).
+    #[arg(long, default_value = "runs")]
+    out: PathBuf,
+    /// Continue the run in DIR from its newest checkpoint (`--steps` may extend its budget).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["env", "algo", "seed", "config", "set"])]
+    resume: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// An indicatif progress bar over env steps.
+struct Bar {
+    bar: ProgressBar,
+}
+
+impl Bar {
+    fn new(quiet: bool) -> Bar {
+        let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
+        bar.set_style(
+            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {human_pos}/{human_len} {msg}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        Bar { bar }
+    }
+}
+
+impl Observer for Bar {
+    fn started(&mut self, dir: &Path, env_steps: u64, total: u64) {
+        self.bar.println(format!("run directory: {}", dir.display()));
+        self.bar.set_length(total);
+        self.bar.set_position(env_steps);
+    }
+
+    fn iteration(&mut self, p: &Progress<'_>) {
+        let train = p.stats.train.as_ref().map_or(String::from("train -"), |t| {
+            format!("train SR {:.2} R {:.1}", t.success_rate, t.mean_return)
+        });
+        let eval = p
+            .last_eval
+            .map_or(String::new(), |e| format!(" | eval SR {:.2} R {:.1}", e.success_rate, e.mean_return));
+        self.bar.set_position(p.stats.env_steps);
+        self.bar.set_message(format!("{:.0} steps/s | {train}{eval}", p.sps));
+    }
+}
+
+/// Runs `evagen train`.
+pub fn run_train(args: &TrainArgs) -> Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: writing a checkpoint after this iteration (Ctrl-C again to quit now)");
+    })
+    .context("installing the Ctrl-C handler")?;
+    let opts = RunOptions { command: std::env::args().collect::<Vec<_>>().join(" "), stop };
+    let mut bar = Bar::new(args.quiet);
+    let outcome = match &args.resume {
+        Some(dir) => run::resume(dir, args.config.steps, &opts, &mut bar)
+            .with_context(|| format!("resuming {}", dir.display()))?,
+        None => run::train(args.config.resolve()?, &args.out, &opts, &mut bar)?,
+    };
+    bar.bar.finish_and_clear();
+    let s = &outcome.summary;
+    let eval = s.final_eval.map_or(String::from("no evaluation"), |e| {
+        format!("eval SR {:.3}, return {:.2}", e.success_rate, e.mean_return)
+    });
+    println!(
+        "{:?}: {} {} seed {} — {} env steps in {:.1} s ({:.0} steps/s), {eval}",
+        s.status, s.env, s.algo, s.seed, s.env_steps, s.wall_s, s.sps
+    );
+    println!("run directory: {}", outcome.dir.display());
+    Ok(())
+}
+
+/// Arguments of `evagen eval`.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// A run directory.
+    #[arg(long, value_name = "DIR")]
+    run: PathBuf,
+    /// Episodes (default: the run's eval_episodes).
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `evagen eval`.
+pub fn run_eval(args: &EvalArgs) -> Result<()> {
+    let (env_steps, e) = run::evaluate(&args.run, args.episodes)
+        .with_context(|| format!("evaluating {}", args.run.display()))?;
+    if args.json {
+        let value = serde_json::json!({ "run": args.run, "env_steps": env_steps, "eval": e });
+        println!("{}", serde_json::to_string_pretty(&value)?);
+    } else {
+        println!("{} at {env_steps} env steps, {} greedy episodes", args.run.display(), e.episodes);
+        println!("  eval/success_rate  {:.4}", e.success_rate);
+        println!("  eval/return        {:.4}", e.mean_return);
+        println!("  eval/length        {:.2}", e.mean_length);
+        for (name, v) in &e.metrics {
+            println!("  eval/{name:<13} {v:.4}");
+        }
+    }
+    Ok(())
+}
+
+/// Arguments of `evagen bench train`.
+#[derive(Args)]
+pub struct BenchTrainArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Timed iterations (after one warm-up).
+    #[arg(long, default_value_t = 5)]
+    iterations: usize,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `evagen bench train`.
+pub fn run_bench_train(args: &BenchTrainArgs) -> Result<()> {
+    let r = run::bench(args.config.resolve()?, args.iterations)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "{} {} E={} T={} hidden={} gru={}: {:.0} env-steps/s, {:.0} agent-steps/s ({} env steps in {:.2} s, {:.0}% in rollouts)",
+            r.env,
+            r.algo,
+            r.n_envs,
+            r.rollout_len,
+            r.hidden,
+            r.gru,
+            r.env_steps_per_s,
+            r.agent_steps_per_s,
+            r.env_steps,
+            r.seconds,
+            100.0 * r.rollout_fraction
+        );
+    }
+    Ok(())
+}

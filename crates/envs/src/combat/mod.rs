@@ -1,0 +1,200 @@
+//! SMAC-style combat: 2m_vs_1z, 3m and 8m without StarCraft II, with the paper's stressors.
+//!
+//! Like SMAClite and JaxMARL's SMAX, the battles are simulated here (specs.md §2): a continuous
+//! 32 × 32 map with the maps' pathable areas ([`Terrain`]), SMAC's unit statistics
+//! ([`UnitKind::stats`]), [`STEP_MUL`] = 8 ticks of [`TICK`] = 1/16 s per agent step, SMAC's
+//! scripted enemy (attack-move), and SMAC's agent interface: action ids and masks,
+//! observation and state layouts ([`Layout`]).
+//!
+//! Rewards ([`RewardMode`]): the paper and MACE use the **sparse** reward, 0 on every step and
+//! +200 on a win (MACE `StarCraft2_Env.py` with `--reward_sparse`); SMAC's scaled dense reward
+//! is available too. A timeout truncates the episode (MACE marks it `bad_transition`).
+//!
+//! Stressors (the paper's Table 2; [`Perception`] and [`CombatConfig::decoys`]): occlusion σ,
+//! noise D and decoys C. Registry names are `<map>/<preset>` with the presets CBC, OCC-L,
+//! NOI-L, DEC-L, DPD and FULL, plus `<map>/dense` (no stressors, SMAC's dense reward).
+
+mod ai;
+mod encode;
+mod env;
+mod geom;
+mod maps;
+mod render;
+mod scripted;
+mod stressors;
+mod units;
+mod world;
+
+pub use encode::{
+    ATTACK_0, DIRECTIONS, Layout, MOVE_AMOUNT, MOVE_NORTH, NOOP, SHOOT_RANGE, SIGHT_RANGE, STOP,
+};
+pub use env::{CombatEnv, METRICS};
+pub use geom::Vec2;
+pub use maps::{AttackPoint, MAP_SIZE, MapId, Scenario, Spawn, Terrain};
+pub use scripted::Script;
+pub use stressors::Perception;
+pub use units::{STEP_MUL, TICK, TICKS_PER_SECOND, UnitKind, UnitStats};
+pub use world::{Command, Team, Unit};
+
+use crate::env::MultiAgentEnv;
+use crate::registry::EnvError;
+
+/// Reward paid on a win in sparse mode (MACE: `reward_win = 200`, unscaled).
+pub const SPARSE_WIN_REWARD: f32 = 200.0;
+/// Default total reward of destroying every decoy, as a share of the win reward.
+pub const DEFAULT_DECOY_SHARE: f32 = 0.1;
+/// Most decoys a configuration may ask for.
+pub const MAX_DECOYS: usize = 32;
+/// Name of the dense-reward preset of every map.
+pub const DENSE_PRESET: &str = "dense";
+
+/// How the team reward is computed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RewardMode {
+    /// 0 on every step, `win` on the step the battle is won (MACE's sparse SMAC).
+    Sparse {
+        /// Reward of a win.
+        win: f32,
+    },
+    /// SMAC's default: `|damage + 10 · kills|` plus 200 on a win, scaled by 20 / max_reward
+    /// (`reward_only_positive`, `reward_scale`; specs.md §2.7), so a perfect episode sums to 20.
+    Dense,
+}
+
+/// Options of one combat environment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CombatConfig {
+    /// The map.
+    pub map: MapId,
+    /// Reward mode.
+    pub reward: RewardMode,
+    /// Occlusion σ: probability that a visible observation row is dropped.
+    pub occlusion: f32,
+    /// Noise D: std of the Gaussian noise on continuous observed features.
+    pub noise: f32,
+    /// Decoys C.
+    pub decoys: usize,
+    /// Step limit after which an episode is truncated (SMAC `smac_maps.py`: 150 / 60 / 120).
+    pub episode_limit: usize,
+    /// Total decoy reward (every decoy destroyed) as a share of the win reward; below 1.
+    pub decoy_share: f32,
+    /// Whether weapon cooldowns restart with SMAX's random jitter of U(−1, 2) ticks (the only
+    /// randomness of a battle besides the shuffled firing order and the attack point).
+    pub cooldown_jitter: bool,
+    /// Policy of [`MultiAgentEnv::scripted_actions`].
+    pub script: Script,
+}
+
+/// The Table 2 presets: (name, occlusion σ, noise D, decoys C).
+const PRESETS: [(&str, f32, f32, usize); 6] = [
+    ("CBC", 0.0, 0.0, 0),
+    ("OCC-L", 0.1, 0.0, 0),
+    ("NOI-L", 0.0, 0.1, 0),
+    ("DEC-L", 0.0, 0.0, 10),
+    ("DPD", 0.1, 0.1, 0),
+    ("FULL", 0.3, 0.1, 10),
+];
+
+impl CombatConfig {
+    /// `map` with the sparse reward and no stressors (the CBC preset).
+    pub fn clean(map: MapId) -> Self {
+        CombatConfig {
+            map,
+            reward: RewardMode::Sparse { win: SPARSE_WIN_REWARD },
+            occlusion: 0.0,
+            noise: 0.0,
+            decoys: 0,
+            episode_limit: map.scenario().episode_limit,
+            decoy_share: DEFAULT_DECOY_SHARE,
+            cooldown_jitter: true,
+            script: Script::Kite,
+        }
+    }
+
+    /// The preset `name` of `map`: a Table 2 row or [`DENSE_PRESET`].
+    pub fn preset(map: MapId, name: &str) -> Option<Self> {
+        if name == DENSE_PRESET {
+            return Some(CombatConfig { reward: RewardMode::Dense, ..Self::clean(map) });
+        }
+        let &(_, occlusion, noise, decoys) = PRESETS.iter().find(|p| p.0 == name)?;
+        Some(CombatConfig { occlusion, noise, decoys, ..Self::clean(map) })
+    }
+
+    /// Checks every option; `name` labels the error.
+    pub fn validate(&self, name: &str) -> Result<(), EnvError> {
+        let fail = |what: String| Err(EnvError::InvalidConfig(format!("{name}: {what}")));
+        if !(0.0..=1.0).contains(&self.occlusion) {
+            return fail(format!("occlusion σ must lie in [0, 1], got {}", self.occlusion));
+        }
+        if !(self.noise >= 0.0 && self.noise.is_finite()) {
+            return fail(format!("noise D must be finite and >= 0, got {}", self.noise));
+        }
+        if self.episode_limit == 0 {
+            return fail("the episode limit must be at least 1 step".to_string());
+        }
+        if self.decoys > MAX_DECOYS {
+            return fail(format!("at most {MAX_DECOYS} decoys, got {}", self.decoys));
+        }
+        if !(0.0..1.0).contains(&self.decoy_share) {
+            return fail(format!(
+                "the decoys' total reward share must lie in [0, 1) so it stays below a win, got {}",
+                self.decoy_share
+            ));
+        }
+        if let RewardMode::Sparse { win } = self.reward
+            && !(win > 0.0 && win.is_finite())
+        {
+            return fail(format!("the win reward must be finite and > 0, got {win}"));
+        }
+        Ok(())
+    }
+}
+
+/// Every combat registry name.
+pub fn preset_names() -> Vec<String> {
+    let presets = PRESETS.iter().map(|p| p.0).chain([DENSE_PRESET]);
+    MapId::ALL.iter().flat_map(|m| presets.clone().map(move |p| format!("{}/{p}", m.name()))).collect()
+}
+
+/// Builds the combat env registered as `name`, or `None` if the name is not a combat one.
+pub fn build(name: &str) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>> {
+    let (map, preset) = name.split_once('/')?;
+    let map = *MapId::ALL.iter().find(|m| m.name() == map)?;
+    let config = CombatConfig::preset(map, preset)?;
+    Some(CombatEnv::new(name, config).map(|e| Box::new(e) as Box<dyn MultiAgentEnv>))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_carry_table_2_values() {
+        let full = CombatConfig::preset(MapId::EightMarines, "FULL").unwrap();
+        assert_eq!((full.occlusion, full.noise, full.decoys), (0.3, 0.1, 10));
+        let dpd = CombatConfig::preset(MapId::ThreeMarines, "DPD").unwrap();
+        assert_eq!((dpd.occlusion, dpd.noise, dpd.decoys), (0.1, 0.1, 0));
+        assert_eq!(CombatConfig::preset(MapId::ThreeMarines, "dense").unwrap().reward, RewardMode::Dense);
+        assert!(CombatConfig::preset(MapId::ThreeMarines, "GUD").is_none());
+        assert_eq!(preset_names().len(), 3 * 7);
+        assert!(preset_names().contains(&"2m_vs_1z/OCC-L".to_string()));
+    }
+
+    #[test]
+    fn invalid_options_are_errors_that_name_them() {
+        let base = CombatConfig::clean(MapId::ThreeMarines);
+        let bad = [
+            CombatConfig { occlusion: 1.5, ..base },
+            CombatConfig { noise: f32::NAN, ..base },
+            CombatConfig { decoys: MAX_DECOYS + 1, ..base },
+            CombatConfig { episode_limit: 0, ..base },
+            CombatConfig { decoy_share: 1.0, ..base },
+            CombatConfig { reward: RewardMode::Sparse { win: 0.0 }, ..base },
+        ];
+        for (config, word) in bad.iter().zip(["occlusion", "noise", "decoys", "limit", "share", "win"]) {
+            let err = CombatEnv::new("3m/x", *config).expect_err("must fail");
+            assert!(err.to_string().contains(word) && err.to_string().contains("3m/x"), "{err}");
+        }
+        assert!(base.validate("3m/CBC").is_ok());
+    }
+}

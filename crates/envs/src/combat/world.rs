@@ -1,0 +1,609 @@
+//! The simulation: units, their commands and the SMAClite-style game tick.
+//!
+//! One tick (1/16 s) follows SMAClite's `__world_step` (`smaclite/env/smaclite.py`):
+//! 1. enemies on attack-move pick targets ([`super::ai`]);
+//! 2. every unit turns its command into a preferred velocity, standing still when its attack
+//!    target is within weapon reach (`unit_command.py`);
+//! 3. units move, sliding along unpathable cells;
+//! 4. overlapping units are pushed apart (SMAX's simple simultaneous rule replaces SMAClite's
+//!    ORCA solver: specs.md §2.12);
+//! 5. in a freshly shuffled order (SMAClite shuffles too), every fighting unit counts its
+//!    weapon and shield timers down and fires if its target is in reach and its weapon is ready;
+//!    the weapon's cooldown then restarts with SMAX's random jitter (optional; SMAX bases it on
+//!    pysc2's notes on SC2's randomness).
+//!
+//! Damage (`unit.py::take_damage`): each hit goes to the shield first; what is left, less
+//! armour (never below 0.5), goes to health. A hit stops shield regeneration for 10 s.
+
+use rand::Rng;
+use rand::seq::SliceRandom;
+
+use super::geom::Vec2;
+use super::maps::{Scenario, Terrain};
+use super::units::{
+    MAX_JITTER_TICKS, MIN_ARMORED_DAMAGE, MIN_JITTER_TICKS, SHIELD_DELAY_TICKS, SHIELD_REGEN_PER_TICK, TICK,
+    UnitKind, UnitStats,
+};
+use super::{ai, stressors};
+use crate::seeding::EnvRng;
+
+/// Which side a unit is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Team {
+    /// One of the agents.
+    Ally,
+    /// A real enemy: it fights and counts for victory.
+    Enemy,
+    /// A decoy: on the enemy side, looks like an enemy, never fights, never counts for victory.
+    Decoy,
+}
+
+impl Team {
+    /// Index into per-team arrays.
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// What a unit is doing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Stand still (SMAC stop; also dead units and decoys).
+    Idle,
+    /// Walk to a point, then stand.
+    Move(Vec2),
+    /// Attack the unit with this index: approach until in reach, then fire whenever ready.
+    Attack(u8),
+    /// SMAC's scripted enemy: walk to the point, engaging the closest ally it meets and
+    /// sticking to the one it is fighting.
+    AttackMove(Vec2),
+}
+
+/// One unit on the map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Unit {
+    /// Unit type.
+    pub kind: UnitKind,
+    /// Side.
+    pub team: Team,
+    /// Centre position.
+    pub pos: Vec2,
+    /// Health (0 once dead).
+    pub hp: f32,
+    /// Shield.
+    pub shield: f32,
+    /// Ticks until the weapon is ready (0 = ready).
+    pub cooldown: u16,
+    /// Ticks until the shield starts regenerating.
+    pub shield_delay: u16,
+    /// Current order.
+    pub command: Command,
+    /// The target an attack-moving enemy is engaging.
+    pub target: Option<u8>,
+    /// Ticks since `target` was chosen (saturating).
+    pub engaged_ticks: u16,
+    /// The unit that hit this one during the last tick, if any.
+    pub hit_by: Option<u8>,
+    /// The unit this one last fired at during the last step (for rendering).
+    pub fired_at: Option<u8>,
+    /// Whether the attack target was within reach when this tick was planned.
+    in_reach: bool,
+}
+
+impl Unit {
+    /// A unit of `kind` at full health, standing at `pos`.
+    pub fn new(kind: UnitKind, team: Team, pos: Vec2) -> Self {
+        let s = kind.stats();
+        Unit {
+            kind,
+            team,
+            pos,
+            hp: s.hp,
+            shield: s.shield,
+            cooldown: 0,
+            shield_delay: 0,
+            command: Command::Idle,
+            target: None,
+            engaged_ticks: 0,
+            hit_by: None,
+            fired_at: None,
+            in_reach: false,
+        }
+    }
+
+    /// Its type's statistics.
+    pub fn stats(&self) -> &'static UnitStats {
+        self.kind.stats()
+    }
+
+    /// Whether it is alive.
+    pub fn alive(&self) -> bool {
+        self.hp > 0.0
+    }
+
+    /// Health plus shield.
+    pub fn health(&self) -> f32 {
+        self.hp + self.shield
+    }
+
+    /// The unit it wants to hit: its attack order's target or its attack-move target.
+    pub fn attack_target(&self) -> Option<u8> {
+        match self.command {
+            Command::Attack(t) => Some(t),
+            Command::AttackMove(_) => self.target,
+            Command::Idle | Command::Move(_) => None,
+        }
+    }
+
+    /// Applies one hit of `damage`; returns the health and shield it removed.
+    pub fn take_hit(&mut self, damage: f32) -> f32 {
+        if !self.alive() {
+            return 0.0;
+        }
+        let s = self.stats();
+        if s.shield > 0.0 {
+            self.shield_delay = SHIELD_DELAY_TICKS;
+        }
+        let absorbed = damage.min(self.shield);
+        self.shield -= absorbed;
+        let rest = damage - absorbed;
+        let to_hp = if rest > 0.0 { (rest - s.armor).max(MIN_ARMORED_DAMAGE).min(self.hp) } else { 0.0 };
+        self.hp -= to_hp;
+        absorbed + to_hp
+    }
+}
+
+/// Velocity that takes a unit at `from` towards `to` at `speed`, arriving exactly.
+fn towards(from: Vec2, to: Vec2, speed: f32) -> Vec2 {
+    let d = to - from;
+    let l = d.len();
+    if l <= speed * TICK { d * (1.0 / TICK) } else { d * (speed / l) }
+}
+
+/// The point reached moving from `from` towards `to`, sliding along unpathable cells.
+fn slide(terrain: Terrain, from: Vec2, to: Vec2) -> Vec2 {
+    [to, Vec2::new(to.x, from.y), Vec2::new(from.x, to.y)]
+        .into_iter()
+        .find(|&p| terrain.pathable(p))
+        .unwrap_or(from)
+}
+
+/// Every unit of one scenario: allies, then real enemies, then decoys.
+#[derive(Debug, Clone)]
+pub(super) struct World {
+    /// All units, in the fixed order allies, enemies, decoys.
+    pub(super) units: Vec<Unit>,
+    /// The scenario being played.
+    pub(super) scenario: Scenario,
+    /// Where the enemies attack-move to in this episode.
+    pub(super) attack_point: Vec2,
+    /// Health and shield each team has lost since the reset, by [`Team::index`].
+    pub(super) damage_taken: [f32; 3],
+    /// Spawn positions of allies (sorted as SMAC sorts them) and enemies.
+    spawn: Vec<Vec2>,
+    /// Indices of the fighting units, reshuffled every tick.
+    order: Vec<u8>,
+    /// Per-unit velocity of the current tick.
+    velocity: Vec<Vec2>,
+    /// Unit indices sorted by x for [`World::separate`].
+    by_x: Vec<u8>,
+    /// Per-unit push of the current tick's separation.
+    push: Vec<Vec2>,
+    /// Largest centre distance at which two units touch.
+    max_contact: f32,
+    /// Whether weapon cooldowns get SMAX's random jitter.
+    jitter: bool,
+}
+
+impl World {
+    /// A world for `scenario` with `n_decoys` decoys (units are placed by [`World::reset`]);
+    /// `jitter` turns on the random weapon-cooldown jitter.
+    pub(super) fn new(scenario: Scenario, n_decoys: usize, jitter: bool) -> Self {
+        let (na, ne) = (scenario.n_allies, scenario.n_enemies);
+        let mut spawn = vec![Vec2::default(); na + ne];
+        scenario.ally_spawn.place(scenario.ally.stats().radius, false, &mut spawn[..na]);
+        scenario.enemy_spawn.place(scenario.enemy.stats().radius, true, &mut spawn[na..]);
+        // SMAC `init_units` numbers the agents sorted by (unit type, x, y).
+        spawn[..na].sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+        let units = (0..na + ne + n_decoys)
+            .map(|i| {
+                let (kind, team) = match i {
+                    i if i < na => (scenario.ally, Team::Ally),
+                    i if i < na + ne => (scenario.enemy, Team::Enemy),
+                    _ => (scenario.enemy, Team::Decoy),
+                };
+                Unit::new(kind, team, Vec2::default())
+            })
+            .collect::<Vec<_>>();
+        let n = units.len();
+        assert!(n <= usize::from(u8::MAX), "unit indices must fit in u8");
+        World {
+            units,
+            scenario,
+            attack_point: Vec2::default(),
+            damage_taken: [0.0; 3],
+            spawn,
+            order: (0..(na + ne) as u8).collect(),
+            velocity: vec![Vec2::default(); n],
+            by_x: (0..n as u8).collect(),
+            push: vec![Vec2::default(); n],
+            max_contact: 2.0 * scenario.ally.stats().radius.max(scenario.enemy.stats().radius),
+            jitter,
+        }
+    }
+
+    /// Number of agents.
+    pub(super) fn n_allies(&self) -> usize {
+        self.scenario.n_allies
+    }
+
+    /// Places every unit at full health for a new episode.
+    pub(super) fn reset(&mut self, rng: &mut EnvRng) {
+        self.attack_point = self.scenario.attack.draw(rng);
+        self.damage_taken = [0.0; 3];
+        // Orders restart from the identity so an episode depends on its seed only.
+        for (k, o) in self.order.iter_mut().enumerate() {
+            *o = k as u8;
+        }
+        for (k, o) in self.by_x.iter_mut().enumerate() {
+            *o = k as u8;
+        }
+        let terrain = self.scenario.terrain;
+        for (i, u) in self.units.iter_mut().enumerate() {
+            let pos = match self.spawn.get(i) {
+                Some(&p) => p,
+                None => stressors::decoy_position(terrain, u.stats().radius, rng),
+            };
+            *u = Unit::new(u.kind, u.team, pos);
+            if u.team == Team::Enemy {
+                u.command = Command::AttackMove(self.attack_point);
+            }
+        }
+    }
+
+    /// Clears the per-step rendering record.
+    pub(super) fn begin_step(&mut self) {
+        for u in &mut self.units {
+            u.fired_at = None;
+        }
+    }
+
+    /// Number of live units of `team`.
+    pub(super) fn alive(&self, team: Team) -> usize {
+        self.units.iter().filter(|u| u.team == team && u.alive()).count()
+    }
+
+    /// Total health plus shield of `team`'s live units.
+    pub(super) fn health(&self, team: Team) -> f32 {
+        self.units.iter().filter(|u| u.team == team).map(Unit::health).sum()
+    }
+
+    /// Advances the world by one tick.
+    pub(super) fn tick(&mut self, rng: &mut EnvRng) {
+        ai::retarget(&mut self.units, self.scenario.n_allies);
+        for u in &mut self.units {
+            u.hit_by = None;
+        }
+        self.plan();
+        let terrain = self.scenario.terrain;
+        for (u, &v) in self.units.iter_mut().zip(&self.velocity) {
+            if u.alive() {
+                u.pos = slide(terrain, u.pos, u.pos + v * TICK);
+            }
+        }
+        self.separate();
+        self.order.shuffle(rng);
+        for k in 0..self.order.len() {
+            self.update_and_fire(usize::from(self.order[k]), rng);
+        }
+    }
+
+    /// Sets every unit's velocity for this tick and whether it stands to attack.
+    fn plan(&mut self) {
+        for i in 0..self.units.len() {
+            let u = self.units[i];
+            let s = u.stats();
+            let mut in_reach = false;
+            let v = if !u.alive() {
+                Vec2::default()
+            } else if let Some(t) = u.attack_target() {
+                let target = self.units[usize::from(t)];
+                if !target.alive() {
+                    // SC2 units idle once their target dies; Marine_RL never auto-acquires.
+                    // (An attack-moving enemy never gets here: the AI drops dead targets.)
+                    if matches!(u.command, Command::Attack(_)) {
+                        self.units[i].command = Command::Idle;
+                    }
+                    Vec2::default()
+                } else if u.pos.dist(target.pos) <= s.reach(target.stats().radius) {
+                    in_reach = true;
+                    Vec2::default()
+                } else {
+                    towards(u.pos, target.pos, s.speed)
+                }
+            } else {
+                match u.command {
+                    Command::Move(p) | Command::AttackMove(p) => towards(u.pos, p, s.speed),
+                    Command::Idle | Command::Attack(_) => Vec2::default(),
+                }
+            };
+            self.units[i].in_reach = in_reach;
+            self.velocity[i] = v;
+        }
+    }
+
+    /// Pushes every overlapping pair of live units apart by half the overlap each.
+    ///
+    /// As in SMAX (`smax_env.py::_push_units_away`), all pushes are computed from the same
+    /// positions and summed, so the result does not depend on the order of the pairs. Pairs
+    /// are found by sweep and prune: units are kept sorted by x (an insertion sort, linear on
+    /// the nearly sorted order of the last tick) and only pairs closer in x than the largest
+    /// contact distance are tested.
+    fn separate(&mut self) {
+        let units = &self.units;
+        let by_x = &mut self.by_x;
+        for k in 1..by_x.len() {
+            let mut m = k;
+            while m > 0 && units[usize::from(by_x[m - 1])].pos.x > units[usize::from(by_x[m])].pos.x {
+                by_x.swap(m - 1, m);
+                m -= 1;
+            }
+        }
+        self.push.fill(Vec2::default());
+        for (a, &i) in by_x.iter().enumerate() {
+            let i = usize::from(i);
+            if !units[i].alive() {
+                continue;
+            }
+            for &j in &by_x[a + 1..] {
+                let j = usize::from(j);
+                if units[j].pos.x - units[i].pos.x >= self.max_contact {
+                    break;
+                }
+                let (lo, hi) = (i.min(j), i.max(j));
+                let d = units[hi].pos - units[lo].pos;
+                let contact = units[lo].stats().radius + units[hi].stats().radius;
+                if !units[j].alive() || d.len_sq() >= contact * contact {
+                    continue;
+                }
+                let l = d.len();
+                // Coincident units separate along x, the lower index to the west.
+                let normal = if l > 1e-6 { d * (1.0 / l) } else { Vec2::new(1.0, 0.0) };
+                let push = normal * ((contact - l) / 2.0);
+                self.push[lo] = self.push[lo] - push;
+                self.push[hi] = self.push[hi] + push;
+            }
+        }
+        let terrain = self.scenario.terrain;
+        for (u, &p) in self.units.iter_mut().zip(&self.push) {
+            if p != Vec2::default() {
+                u.pos = slide(terrain, u.pos, u.pos + p);
+            }
+        }
+    }
+
+    /// One unit's timers and attack (SMAClite `Unit.game_step` and `AttackUnitCommand.execute`).
+    fn update_and_fire(&mut self, i: usize, rng: &mut EnvRng) {
+        let u = &mut self.units[i];
+        if !u.alive() {
+            return;
+        }
+        let s = u.stats();
+        u.cooldown = u.cooldown.saturating_sub(1);
+        if u.shield_delay > 0 {
+            u.shield_delay -= 1;
+        } else {
+            u.shield = (u.shield + SHIELD_REGEN_PER_TICK).min(s.shield);
+        }
+        let Some(t) = u.attack_target().filter(|_| u.in_reach && u.cooldown == 0) else {
+            return;
+        };
+        let jitter = if self.jitter { rng.random_range(MIN_JITTER_TICKS..MAX_JITTER_TICKS) } else { 0.0 };
+        u.cooldown = s.period_ticks(jitter);
+        u.fired_at = Some(t);
+        let target = &mut self.units[usize::from(t)];
+        target.hit_by = Some(i as u8);
+        let dealt: f32 = (0..s.attacks).map(|_| target.take_hit(s.damage)).sum();
+        self.damage_taken[target.team.index()] += dealt;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::combat::maps::{AttackPoint, MapId, Spawn};
+    use crate::seeding::env_rng;
+
+    /// A 2m_vs_1z-shaped world with custom spawns.
+    fn duel(allies: &'static [Vec2], enemy: UnitKind, enemies: &'static [Vec2]) -> World {
+        let mut s = MapId::TwoMarinesVsZealot.scenario();
+        s.n_allies = allies.len();
+        s.ally_spawn = Spawn::Points(allies);
+        s.enemy = enemy;
+        s.n_enemies = enemies.len();
+        s.enemy_spawn = Spawn::Points(enemies);
+        s.attack = AttackPoint::Fixed(enemies[0]);
+        let mut w = World::new(s, 0, false);
+        w.reset(&mut env_rng(0, 0));
+        w
+    }
+
+    /// Ticks until `unit` dies; returns the tick it died on (1-based).
+    fn ticks_until_dead(w: &mut World, unit: usize, max: usize) -> usize {
+        let mut rng = env_rng(1, 0);
+        for t in 1..=max {
+            w.tick(&mut rng);
+            if !w.units[unit].alive() {
+                return t;
+            }
+        }
+        panic!("unit {unit} still alive after {max} ticks: {:?}", w.units[unit]);
+    }
+
+    #[test]
+    fn hits_go_to_shield_then_armour_then_health() {
+        let mut z = Unit::new(UnitKind::Zealot, Team::Enemy, Vec2::default());
+        assert_eq!(z.take_hit(6.0), 6.0);
+        assert_eq!((z.shield, z.hp, z.shield_delay), (44.0, 100.0, SHIELD_DELAY_TICKS));
+        z.shield = 2.0;
+        // 2 absorbed, 4 − 1 armour = 3 to health.
+        assert_eq!(z.take_hit(6.0), 5.0);
+        assert_eq!((z.shield, z.hp), (0.0, 97.0));
+        assert_eq!(z.take_hit(6.0), 5.0);
+        // Armour never reduces a hit below 0.5.
+        assert_eq!(z.take_hit(1.0), 0.5);
+        z.hp = 3.0;
+        assert_eq!(z.take_hit(6.0), 3.0);
+        assert!(!z.alive());
+        assert_eq!(z.take_hit(6.0), 0.0);
+    }
+
+    #[test]
+    fn marine_kills_a_passive_zealot_in_29_shots() {
+        // 8 shots take 48 shield; the 9th takes the last 2 and 4 − 1 = 3 hp; 97 hp then need
+        // ⌈97 / 5⌉ = 20 more shots. Shots land every 10 ticks from tick 1: the 29th on tick 281.
+        // Shields never regenerate: every hit restarts the 160-tick delay.
+        static M: [Vec2; 1] = [Vec2::new(10.0, 16.0)];
+        static Z: [Vec2; 1] = [Vec2::new(15.0, 16.0)];
+        let mut w = duel(&M, UnitKind::Zealot, &Z);
+        w.units[1].command = Command::Idle;
+        w.units[0].command = Command::Attack(1);
+        assert_eq!(ticks_until_dead(&mut w, 1, 400), 281);
+        assert_eq!(w.damage_taken[Team::Enemy.index()], 150.0);
+        assert_eq!(w.units[0].hp, 45.0);
+    }
+
+    #[test]
+    fn cooldown_jitter_spreads_the_kill_time_around_its_mean() {
+        // With jitter, each of the 28 intervals is ⌈9.76 + U(−1, 2)⌉ ∈ 9..=12 ticks, mean
+        // 9·0.08 + 10/3 + 11/3 + 12·0.76/3 = 10.76: the kill lands on tick 1 + 28·10.76 ≈ 302.3
+        // on average (std ≈ 4.9 per episode, 0.7 over 50).
+        static M: [Vec2; 1] = [Vec2::new(10.0, 16.0)];
+        static Z: [Vec2; 1] = [Vec2::new(15.0, 16.0)];
+        let mut total = 0;
+        for seed in 0..50 {
+            let mut w = duel(&M, UnitKind::Zealot, &Z);
+            w.jitter = true;
+            w.units[1].command = Command::Idle;
+            w.units[0].command = Command::Attack(1);
+            let mut rng = env_rng(seed, 7);
+            let t = (1..=400)
+                .find(|_| {
+                    w.tick(&mut rng);
+                    !w.units[1].alive()
+                })
+                .expect("the zealot dies");
+            assert!((1 + 28 * 9..=1 + 28 * 12).contains(&t), "{t}");
+            total += t;
+        }
+        let mean = total as f32 / 50.0;
+        assert!((mean - 302.3).abs() < 3.0, "{mean}");
+    }
+
+    #[test]
+    fn zealot_kills_a_marine_in_three_double_hits() {
+        // 2 × 8 = 16 per attack, marine armour 0: 45 hp need 3 attacks, 14 ticks apart.
+        static M: [Vec2; 1] = [Vec2::new(10.0, 16.0)];
+        static Z: [Vec2; 1] = [Vec2::new(10.9, 16.0)];
+        let mut w = duel(&M, UnitKind::Zealot, &Z);
+        assert_eq!(ticks_until_dead(&mut w, 0, 100), 1 + 2 * 14);
+        assert_eq!(w.damage_taken[Team::Ally.index()], 45.0);
+    }
+
+    #[test]
+    fn zealot_chases_and_marine_walks_into_range() {
+        // Centres 12 apart; the zealot (reach 0.975) attack-moves onto the idle marine.
+        static M: [Vec2; 1] = [Vec2::new(8.0, 16.0)];
+        static Z: [Vec2; 1] = [Vec2::new(12.0, 16.0)];
+        let mut w = duel(&M, UnitKind::Zealot, &Z);
+        w.units[1].command = Command::AttackMove(Vec2::new(3.0, 16.0));
+        // Acquired at 4 ≤ scan 5 + 0.375; closes (4 − 0.975) at 3.15/16 per tick = 16 ticks.
+        let died = ticks_until_dead(&mut w, 0, 200);
+        assert_eq!(died, 16 + 1 + 2 * 14);
+    }
+
+    #[test]
+    fn marine_duel_goes_to_whoever_fires_first_on_the_last_tick() {
+        // 45 hp / 6 = 8 shots each, both in reach from tick 1 and firing on ticks 1, 11, …, 71:
+        // whoever comes first in tick 71's shuffled order kills the other before its 8th shot,
+        // and is left with 45 − 7 × 6 = 3 hp.
+        static A: [Vec2; 1] = [Vec2::new(10.0, 16.0)];
+        static B: [Vec2; 1] = [Vec2::new(15.0, 16.0)];
+        let mut wins = [0; 2];
+        for seed in 0..40 {
+            let mut w = duel(&A, UnitKind::Marine, &B);
+            w.units[0].command = Command::Attack(1);
+            let mut rng = env_rng(seed, 0);
+            for _ in 0..71 {
+                w.tick(&mut rng);
+            }
+            let alive: Vec<_> = w.units.iter().map(Unit::alive).collect();
+            assert_eq!(alive.iter().filter(|&&a| a).count(), 1, "seed {seed}");
+            let winner = usize::from(alive[1]);
+            assert_eq!(w.units[winner].hp, 3.0);
+            wins[winner] += 1;
+        }
+        // The shuffled order makes either side fire first.
+        assert!(wins[0] > 5 && wins[1] > 5, "{wins:?}");
+    }
+
+    #[test]
+    fn zealot_shield_regenerates_after_ten_seconds() {
+        static M: [Vec2; 1] = [Vec2::new(10.0, 16.0)];
+        static Z: [Vec2; 1] = [Vec2::new(20.0, 16.0)];
+        let mut w = duel(&M, UnitKind::Zealot, &Z);
+        w.units[1].command = Command::Idle;
+        w.units[1].take_hit(6.0);
+        let mut rng = env_rng(2, 0);
+        for _ in 0..160 {
+            w.tick(&mut rng);
+        }
+        assert_eq!(w.units[1].shield, 44.0);
+        for _ in 0..16 {
+            w.tick(&mut rng);
+        }
+        assert!((w.units[1].shield - 46.0).abs() < 1e-4);
+        for _ in 0..100 {
+            w.tick(&mut rng);
+        }
+        assert_eq!(w.units[1].shield, 50.0);
+    }
+
+    #[test]
+    fn moves_stay_on_pathable_ground_and_units_do_not_overlap() {
+        let mut w = World::new(MapId::EightMarines.scenario(), 0, true);
+        let mut rng = env_rng(5, 0);
+        w.reset(&mut rng);
+        for u in &mut w.units {
+            u.command = Command::Move(Vec2::new(16.0, 40.0));
+        }
+        for _ in 0..200 {
+            w.tick(&mut rng);
+        }
+        for u in &w.units {
+            assert!(w.scenario.terrain.pathable(u.pos) && u.pos.y > 23.0, "{u:?}");
+        }
+        // Everyone keeps pressing north against the edge: one simultaneous push per tick is a
+        // soft collision, but no marine (contact distance 0.75) ends up half inside another.
+        for i in 0..w.units.len() {
+            for j in 0..i {
+                let d = w.units[i].pos.dist(w.units[j].pos);
+                assert!(d > 0.375, "{i} {j}: {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn move_arrives_exactly() {
+        static M: [Vec2; 1] = [Vec2::new(10.0, 16.0)];
+        static Z: [Vec2; 1] = [Vec2::new(25.0, 16.0)];
+        let mut w = duel(&M, UnitKind::Zealot, &Z);
+        w.units[1].command = Command::Idle;
+        w.units[0].command = Command::Move(Vec2::new(11.0, 17.0));
+        let mut rng = env_rng(0, 0);
+        for _ in 0..16 {
+            w.tick(&mut rng);
+        }
+        assert!(w.units[0].pos.dist(Vec2::new(11.0, 17.0)) < 1e-5);
+    }
+}

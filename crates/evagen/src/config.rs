@@ -1,0 +1,422 @@
+//! Experiment configuration: TOML with unknown keys rejected, `key=value` overrides and
+//! validation that names the offending key.
+//!
+//! Layering: [`Config::default`] (the same values as `configs/ppo.toml`) ← a config file ←
+//! `--set` overrides, each checked against the schema before deserialising.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use toml::Value;
+
+use crate::error::Error;
+use crate::nn::NetConfig;
+use crate::ppo::loss::ValueLoss;
+use crate::recipe::Recipe;
+
+/// PPO hyperparameters (defaults: MAPPO, specs.md §4.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Adam learning rate (actor and critic).
+    pub lr: f64,
+    /// Adam ε.
+    pub adam_eps: f64,
+    /// Discount γ.
+    pub gamma: f64,
+    /// GAE λ.
+    pub gae_lambda: f64,
+    /// Ratio clip ε (also the value clip range).
+    pub clip: f64,
+    /// Passes over each rollout.
+    pub epochs: usize,
+    /// Minibatches per pass.
+    pub minibatches: usize,
+    /// Entropy bonus weight.
+    pub entropy_coef: f64,
+    /// Value-loss weight.
+    pub value_coef: f64,
+    /// Value error loss.
+    pub value_loss: ValueLoss,
+    /// Huber threshold.
+    pub huber_delta: f64,
+    /// Clip value updates to ±`clip` around the old prediction.
+    pub value_clip: bool,
+    /// Global gradient-norm limit.
+    pub max_grad_norm: f64,
+    /// Running normalisation of value targets.
+    pub value_norm: bool,
+    /// EMA weight of the value normaliser.
+    pub value_norm_beta: f64,
+    /// Normalise advantages over each rollout.
+    pub advantage_norm: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            lr: 5e-4,
+            adam_eps: 1e-5,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            clip: 0.2,
+            epochs: 15,
+            minibatches: 1,
+            entropy_coef: 0.01,
+            value_coef: 1.0,
+            value_loss: ValueLoss::Huber,
+            huber_delta: 10.0,
+            value_clip: true,
+            max_grad_norm: 10.0,
+            value_norm: true,
+            value_norm_beta: 0.99999,
+            advantage_norm: true,
+        }
+    }
+}
+
+/// One experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Algorithm (a [`crate::recipe::RECIPES`] name).
+    pub algo: String,
+    /// Environment registry name, e.g. `pass/CRB`.
+    pub env: String,
+    /// Run seed: every random stream derives from it.
+    pub seed: u64,
+    /// Total env steps (one step of one env counts 1).
+    pub steps: u64,
+    /// Parallel training envs E.
+    pub n_envs: usize,
+    /// Steps per env per rollout T.
+    pub rollout_len: usize,
+    /// Greedy evaluation every this many env steps.
+    pub eval_interval: u64,
+    /// Episodes per evaluation.
+    pub eval_episodes: usize,
+    /// Checkpoint (and env re-seeding) every this many env steps.
+    pub checkpoint_interval: u64,
+    /// Worker threads of the tensor backend.
+    pub threads: usize,
+    /// Tensor device: `flex` (CPU), or `cuda` / `wgpu` when built with that feature.
+    pub device: String,
+    /// PPO hyperparameters.
+    pub ppo: PpoConfig,
+    /// Network shape.
+    pub network: NetConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            algo: "mappo".into(),
+            env: "pass/CRB".into(),
+            seed: 0,
+            steps: 2_000_000,
+            n_envs: 32,
+            rollout_len: 100,
+            eval_interval: 100_000,
+            eval_episodes: 32,
+            checkpoint_interval: 500_000,
+            threads: 1,
+            device: "flex".into(),
+            ppo: PpoConfig::default(),
+            network: NetConfig::default(),
+        }
+    }
+}
+
+/// The nearest of `valid` to `name` if it is close (edit distance ≤ half its length).
+pub fn nearest(name: &str, valid: &[String]) -> Option<String> {
+    valid
+        .iter()
+        .map(|v| (strsim::levenshtein(name, v), v))
+        .min_by_key(|(d, _)| *d)
+        .filter(|(d, _)| *d <= name.len().max(3) / 2)
+        .map(|(_, v)| v.clone())
+}
+
+/// Every dotted key of a TOML table, leaves only.
+fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let key = join(prefix, k);
+        match v {
+            Value::Table(t) => leaf_keys(t, &key, out),
+            _ => out.push(key),
+        }
+    }
+}
+
+fn join(prefix: &str, key: &str) -> String {
+    if prefix.is_empty() { key.to_string() } else { format!("{prefix}.{key}") }
+}
+
+/// Checks `value` against the default's type (integers widen to floats) and returns it.
+fn coerce(key: &str, value: Value, default: &Value) -> Result<Value, Error> {
+    let value = match (default, value) {
+        (Value::Float(_), Value::Integer(i)) => Value::Float(i as f64),
+        (_, v) => v,
+    };
+    if value.same_type(default) {
+        Ok(value)
+    } else {
+        Err(Error::InvalidValue {
+            key: key.to_string(),
+            value: value.to_string(),
+            reason: format!("expected a {}", default.type_str()),
+        })
+    }
+}
+
+/// The default value at dotted `key`, if the schema has it.
+fn lookup<'a>(defaults: &'a toml::Table, key: &str) -> Option<&'a Value> {
+    let mut parts = key.split('.');
+    let mut v = defaults.get(parts.next()?)?;
+    for part in parts {
+        v = v.as_table()?.get(part)?;
+    }
+    Some(v)
+}
+
+/// Sets `key` (dotted) in `target` to `value`, refusing keys that `defaults` lacks.
+fn set_key(target: &mut toml::Table, defaults: &toml::Table, key: &str, value: Value) -> Result<(), Error> {
+    let Some(default) = lookup(defaults, key) else {
+        let mut valid = Vec::new();
+        leaf_keys(defaults, "", &mut valid);
+        return Err(Error::UnknownKey { key: key.to_string(), suggestion: nearest(key, &valid) });
+    };
+    match (default, value) {
+        (Value::Table(_), Value::Table(user)) => {
+            for (k, v) in user {
+                set_key(target, defaults, &join(key, &k), v)?;
+            }
+            Ok(())
+        }
+        (Value::Table(_), other) => Err(Error::InvalidValue {
+            key: key.to_string(),
+            value: other.to_string(),
+            reason: "expected a table".into(),
+        }),
+        (default, value) => {
+            let value = coerce(key, value, default)?;
+            let (parents, last) = key.rsplit_once('.').map_or(("", key), |(p, l)| (p, l));
+            let mut t = target;
+            for part in parents.split('.').filter(|p| !p.is_empty()) {
+                t = t
+                    .get_mut(part)
+                    .and_then(Value::as_table_mut)
+                    .expect("the target has the schema's tables");
+            }
+            t.insert(last.to_string(), value);
+            Ok(())
+        }
+    }
+}
+
+/// Parses the value of a `key=value` override: a TOML value, or else a bare string.
+fn parse_override_value(text: &str) -> Value {
+    toml::from_str::<toml::Table>(&format!("v = {text}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| Value::String(text.to_string()))
+}
+
+impl Config {
+    /// Resolves a config from the defaults, an optional TOML file and `key=value` overrides,
+    /// then validates it.
+    pub fn resolve(file: Option<&Path>, overrides: &[String]) -> Result<Config, Error> {
+        let defaults = match Value::try_from(Config::default()) {
+            Ok(Value::Table(t)) => t,
+            _ => unreachable!("the default config serialises to a table"),
+        };
+        let mut table = defaults.clone();
+        if let Some(path) = file {
+            let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
+            let user: toml::Table = text.parse().map_err(|e: toml::de::Error| Error::Parse {
+                origin: path.display().to_string(),
+                message: e.to_string(),
+            })?;
+            for (k, v) in user {
+                set_key(&mut table, &defaults, &k, v)?;
+            }
+        }
+        for o in overrides {
+            let (key, value) = o.split_once('=').ok_or_else(|| Error::InvalidValue {
+                key: o.clone(),
+                value: String::new(),
+                reason: "an override must be key=value".into(),
+            })?;
+            set_key(&mut table, &defaults, key.trim(), parse_override_value(value.trim()))?;
+        }
+        let config: Config = Value::Table(table).try_into().map_err(|e: toml::de::Error| Error::Parse {
+            origin: "the merged config".into(),
+            message: e.to_string(),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Parses a complete resolved config (a run's `config.toml`) and validates it.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Config, Error> {
+        let config: Config = toml::from_str(text)
+            .map_err(|e| Error::Parse { origin: origin.to_string(), message: e.to_string() })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The config as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config serialises to TOML")
+    }
+
+    /// Env steps per rollout: `n_envs × rollout_len`.
+    pub fn batch_steps(&self) -> u64 {
+        (self.n_envs * self.rollout_len) as u64
+    }
+
+    /// Checks every range and name; the error names the key.
+    pub fn validate(&self) -> Result<(), Error> {
+        fn bad(key: &str, value: impl ToString, reason: &str) -> Error {
+            Error::InvalidValue { key: key.into(), value: value.to_string(), reason: reason.into() }
+        }
+        let p = &self.ppo;
+        let positive = [
+            ("ppo.lr", p.lr),
+            ("ppo.adam_eps", p.adam_eps),
+            ("ppo.clip", p.clip),
+            ("ppo.huber_delta", p.huber_delta),
+            ("ppo.max_grad_norm", p.max_grad_norm),
+        ];
+        for (key, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(bad(key, v, "must be a positive number"));
+            }
+        }
+        let non_negative = [("ppo.entropy_coef", p.entropy_coef), ("ppo.value_coef", p.value_coef)];
+        for (key, v) in non_negative {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(bad(key, v, "must be a non-negative number"));
+            }
+        }
+        for (key, v) in [("ppo.gamma", p.gamma), ("ppo.gae_lambda", p.gae_lambda)] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(bad(key, v, "must be in [0, 1]"));
+            }
+        }
+        if !(p.value_norm_beta > 0.0 && p.value_norm_beta < 1.0) {
+            return Err(bad("ppo.value_norm_beta", p.value_norm_beta, "must be in (0, 1)"));
+        }
+        let at_least_one = [
+            ("ppo.epochs", p.epochs),
+            ("ppo.minibatches", p.minibatches),
+            ("n_envs", self.n_envs),
+            ("rollout_len", self.rollout_len),
+            ("eval_episodes", self.eval_episodes),
+            ("threads", self.threads),
+            ("network.hidden", self.network.hidden),
+            ("network.chunk_len", self.network.chunk_len),
+        ];
+        for (key, v) in at_least_one {
+            if v == 0 {
+                return Err(bad(key, v, "must be at least 1"));
+            }
+        }
+        for (key, v) in
+            [("eval_interval", self.eval_interval), ("checkpoint_interval", self.checkpoint_interval)]
+        {
+            if v == 0 {
+                return Err(bad(key, v, "must be at least 1"));
+            }
+        }
+        if self.steps < self.batch_steps() {
+            return Err(bad(
+                "steps",
+                self.steps,
+                &format!("must be at least one rollout batch, n_envs × rollout_len = {}", self.batch_steps()),
+            ));
+        }
+        let chunk = if self.network.gru { self.network.chunk_len } else { 1 };
+        if self.network.gru && !self.rollout_len.is_multiple_of(chunk) {
+            return Err(bad(
+                "network.chunk_len",
+                chunk,
+                &format!("must divide rollout_len = {}", self.rollout_len),
+            ));
+        }
+        let units = self.rollout_len / chunk * self.n_envs;
+        if p.minibatches > units {
+            return Err(bad(
+                "ppo.minibatches",
+                p.minibatches,
+                &format!("must be at most the {units} sequences of a rollout"),
+            ));
+        }
+        crate::trainer::device(&self.device)?;
+        Recipe::by_name(&self.algo)?;
+        crate::envs::make_env(&self.env)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn resolve(sets: &[&str]) -> Result<Config, Error> {
+        Config::resolve(None, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn overrides_apply_with_types_and_round_trip() {
+        let c =
+            resolve(&["ppo.lr=1e-3", "network.gru=true", "env=pass/TCB", "ppo.clip=1", "seed=4"]).unwrap();
+        assert_eq!(c.ppo.lr, 1e-3);
+        assert!(c.network.gru);
+        assert_eq!(c.env, "pass/TCB");
+        assert_eq!(c.ppo.clip, 1.0);
+        assert_eq!(Config::from_toml(&c.to_toml(), "test").unwrap(), c);
+    }
+
+    #[test]
+    fn bad_input_names_the_key() {
+        let msg = |sets: &[&str]| resolve(sets).unwrap_err().to_string();
+        let m = msg(&["ppo.lrr=1"]);
+        assert!(m.contains("`ppo.lrr`") && m.contains("`ppo.lr`"), "{m}");
+        let m = msg(&["ppo.lr=-0.1"]);
+        assert!(m.contains("ppo.lr") && m.contains("positive"), "{m}");
+        let m = msg(&["steps=100"]);
+        assert!(m.contains("steps") && m.contains("3200"), "{m}");
+        let m = msg(&["algo=mapo"]);
+        assert!(m.contains("`mapo`") && m.contains("did you mean `mappo`"), "{m}");
+        let m = msg(&["env=pass/CRC"]);
+        assert!(m.contains("pass/CRC") && m.contains("pass/CRB"), "{m}");
+        let m = msg(&["ppo.epochs=many"]);
+        assert!(m.contains("ppo.epochs") && m.contains("integer"), "{m}");
+        let m = msg(&["device=tpu"]);
+        assert!(m.contains("device") && m.contains("tpu"), "{m}");
+        let m = msg(&["network.gru=true", "network.chunk_len=7"]);
+        assert!(m.contains("network.chunk_len"), "{m}");
+    }
+
+    #[test]
+    fn unknown_key_in_a_file_is_refused() {
+        let dir = std::env::temp_dir().join(format!("evagen-config-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("c.toml");
+        std::fs::write(&path, "seed = 3\n[ppo]\nepochz = 4\n").unwrap();
+        let m = Config::resolve(Some(&path), &[]).unwrap_err().to_string();
+        assert!(m.contains("`ppo.epochz`") && m.contains("`ppo.epochs`"), "{m}");
+        std::fs::write(&path, "seed = 3\n[ppo]\nepochs = 4\n").unwrap();
+        let c = Config::resolve(Some(&path), &["seed=5".into()]).unwrap();
+        assert_eq!((c.seed, c.ppo.epochs), (5, 4));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn shipped_defaults_file_matches_the_code() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/ppo.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(Config::from_toml(&text, "configs/ppo.toml").unwrap(), Config::default());
+    }
+}

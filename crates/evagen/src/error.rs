@@ -1,0 +1,96 @@
+//! The library's error type.
+
+use std::path::PathBuf;
+
+/// Every error the library returns.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A config key that does not exist.
+    #[error("unknown config key `{key}`{}", hint(suggestion))]
+    UnknownKey {
+        /// The dotted key, e.g. `ppo.lrr`.
+        key: String,
+        /// The nearest valid key.
+        suggestion: Option<String>,
+    },
+    /// A config value out of range or of the wrong type.
+    #[error("invalid config value `{key}` = {value}: {reason}")]
+    InvalidValue {
+        /// The dotted key.
+        key: String,
+        /// The value given.
+        value: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// An algorithm name with no recipe.
+    #[error("unknown algorithm `{name}`{}; valid: {}", hint(suggestion), valid.join(", "))]
+    UnknownAlgo {
+        /// The name given.
+        name: String,
+        /// The nearest valid name.
+        suggestion: Option<String>,
+        /// Every valid name.
+        valid: Vec<String>,
+    },
+    /// The environment could not be built.
+    #[error(transparent)]
+    Env(#[from] crate::envs::EnvError),
+    /// A config file that is not valid TOML or does not fit the schema.
+    #[error("cannot parse config {origin}: {message}")]
+    Parse {
+        /// Where the text came from.
+        origin: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// A file-system operation failed.
+    #[error("{action} {path}: {source}")]
+    Io {
+        /// What was being done.
+        action: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A checkpoint that cannot be used.
+    #[error("checkpoint {path}: {reason}")]
+    Checkpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// Why it cannot be used.
+        reason: String,
+    },
+    /// A NaN or infinite loss.
+    #[error("non-finite {loss} loss ({value}) at env step {step}; last good checkpoint: {}",
+        last_checkpoint.as_ref().map_or("none".to_string(), |p| p.display().to_string()))]
+    NonFiniteLoss {
+        /// Which loss term.
+        loss: &'static str,
+        /// Its value.
+        value: f32,
+        /// Env steps done when it happened.
+        step: u64,
+        /// The last checkpoint written before it.
+        last_checkpoint: Option<PathBuf>,
+    },
+    /// A new run would overwrite an existing one.
+    #[error("run directory {0} already exists; continue it with --resume or choose another --out")]
+    RunExists(PathBuf),
+    /// A run directory without what is needed.
+    #[error("{0} is not a run directory (no config.toml or no checkpoint)")]
+    NotARun(PathBuf),
+}
+
+fn hint(suggestion: &Option<String>) -> String {
+    suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default()
+}
+
+impl Error {
+    /// An I/O error while `action`-ing `path`.
+    pub fn io(action: &'static str, path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
+        let path = path.into();
+        move |source| Error::Io { action, path, source }
+    }
+}

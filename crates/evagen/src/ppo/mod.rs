@@ -1,0 +1,304 @@
+//! The PPO core: rollout storage, GAE, value normalisation, the clipped objective and the
+//! minibatches the update trains on.
+
+pub mod dist;
+pub mod gae;
+pub mod loss;
+pub mod storage;
+
+use burn::module::{Module, ParamId, list_param_ids};
+use burn::optim::GradientsParams;
+use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
+
+pub use gae::ValueNorm;
+pub use storage::{Dims, Rollout};
+
+use crate::nn::Recurrence;
+
+/// The tensors of one minibatch: `B` sequences of `L` steps for all `N` agents, agent-major
+/// (row `(i·L + l)·B + b`). Without a GRU, `L = 1` and the sequences are single samples.
+pub struct MiniBatch {
+    /// Actor inputs `[N, L·B, Fa]`.
+    pub actor_in: Tensor<3>,
+    /// Critic inputs `[N, L·B, Fc]`.
+    pub critic_in: Tensor<3>,
+    /// True where an action was unavailable, `[N·L·B, A]`.
+    pub unavailable: Tensor<2, Bool>,
+    /// Actions `[N·L·B, 1]`.
+    pub actions: Tensor<2, Int>,
+    /// Behaviour log-probabilities `[N·L·B]`.
+    pub old_log_probs: Tensor<1>,
+    /// Advantages `[N·L·B]`.
+    pub advantages: Tensor<1>,
+    /// Surrogate weights `[N·L·B]`.
+    pub weights: Tensor<1>,
+    /// Normalised old values `[N·L·B]`.
+    pub old_values: Tensor<1>,
+    /// Normalised returns `[N·L·B]`.
+    pub targets: Tensor<1>,
+    /// GRU context of the actor and the critic (with a GRU only).
+    pub recurrence: Option<(Recurrence, Recurrence)>,
+}
+
+/// Host-side gather of one minibatch before it becomes tensors.
+struct Gathered {
+    actor_in: Vec<f32>,
+    critic_in: Vec<f32>,
+    unavailable: Vec<bool>,
+    actions: Vec<i64>,
+    old_log_probs: Vec<f32>,
+    advantages: Vec<f32>,
+    weights: Vec<f32>,
+    old_values: Vec<f32>,
+    targets: Vec<f32>,
+    actor_h0: Vec<f32>,
+    critic_h0: Vec<f32>,
+    keep: Vec<f32>,
+}
+
+impl MiniBatch {
+    /// Gathers the sequences `units` (pairs of chunk index and env) of `rollout` with chunk
+    /// length `len`; `old_values` and `targets` are the normalised values and returns.
+    pub fn gather(
+        rollout: &Rollout,
+        units: &[(usize, usize)],
+        len: usize,
+        old_values: &[f32],
+        targets: &[f32],
+        device: &Device,
+    ) -> MiniBatch {
+        let d = rollout.dims;
+        let (n, b) = (d.agents, units.len());
+        let rows = n * len * b;
+        let mut g = Gathered {
+            actor_in: Vec::with_capacity(rows * d.actor_in),
+            critic_in: Vec::with_capacity(rows * d.critic_in),
+            unavailable: Vec::with_capacity(rows * d.actions),
+            actions: Vec::with_capacity(rows),
+            old_log_probs: Vec::with_capacity(rows),
+            advantages: Vec::with_capacity(rows),
+            weights: Vec::with_capacity(rows),
+            old_values: Vec::with_capacity(rows),
+            targets: Vec::with_capacity(rows),
+            actor_h0: Vec::with_capacity(n * b * d.hidden),
+            critic_h0: Vec::with_capacity(n * b * d.hidden),
+            keep: Vec::with_capacity(rows),
+        };
+        for i in 0..n {
+            for &(c, e) in units {
+                let k = rollout.index(c * len, e, i);
+                g.actor_h0.extend_from_slice(&rollout.actor_h[k * d.hidden..(k + 1) * d.hidden]);
+                g.critic_h0.extend_from_slice(&rollout.critic_h[k * d.hidden..(k + 1) * d.hidden]);
+            }
+            for l in 0..len {
+                for &(c, e) in units {
+                    let t = c * len + l;
+                    let k = rollout.index(t, e, i);
+                    g.actor_in.extend_from_slice(&rollout.actor_in[k * d.actor_in..(k + 1) * d.actor_in]);
+                    g.critic_in.extend_from_slice(&rollout.critic_in[k * d.critic_in..(k + 1) * d.critic_in]);
+                    g.unavailable
+                        .extend(rollout.avail[k * d.actions..(k + 1) * d.actions].iter().map(|ok| !ok));
+                    g.actions.push(rollout.actions[k] as i64);
+                    g.old_log_probs.push(rollout.log_probs[k]);
+                    g.advantages.push(rollout.advantages[k]);
+                    g.weights.push(rollout.weights[k]);
+                    g.old_values.push(old_values[k]);
+                    g.targets.push(targets[k]);
+                    g.keep.push(if rollout.starts[t * d.envs + e] { 0.0 } else { 1.0 });
+                }
+            }
+        }
+        let t1 = |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [rows]), device);
+        let t3 = |v: Vec<f32>, f: usize| Tensor::<3>::from_data(TensorData::new(v, [n, len * b, f]), device);
+        let recurrence = (d.hidden > 0).then(|| {
+            let h0 = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [n, b, d.hidden]), device);
+            let keep = t3(g.keep.clone(), 1);
+            (
+                Recurrence { h0: h0(g.actor_h0), keep: keep.clone(), len },
+                Recurrence { h0: h0(g.critic_h0), keep, len },
+            )
+        });
+        MiniBatch {
+            actor_in: t3(g.actor_in, d.actor_in),
+            critic_in: t3(g.critic_in, d.critic_in),
+            unavailable: Tensor::from_data(TensorData::new(g.unavailable, [rows, d.actions]), device),
+            actions: Tensor::from_data(TensorData::new(g.actions, [rows, 1]), device),
+            old_log_probs: t1(g.old_log_probs),
+            advantages: t1(g.advantages),
+            weights: t1(g.weights),
+            old_values: t1(g.old_values),
+            targets: t1(g.targets),
+            recurrence,
+        }
+    }
+}
+
+/// Scales all gradients of `module` together so that their global L2 norm is at most
+/// `max_norm`; returns the norm before clipping.
+pub fn clip_global_norm<M: Module>(grads: &mut GradientsParams, module: &M, max_norm: f32) -> f32 {
+    let ids: Vec<ParamId> = list_param_ids(module);
+    let squares: Vec<Tensor<1>> =
+        ids.iter().filter_map(|id| grads.get::<3>(*id)).map(|g| g.square().sum()).collect();
+    if squares.is_empty() {
+        return 0.0;
+    }
+    let norm = Tensor::cat(squares, 0).sum().sqrt().into_scalar::<f32>();
+    if norm > max_norm {
+        let scale = max_norm / (norm + 1e-6);
+        for id in ids {
+            if let Some(g) = grads.remove::<3>(id) {
+                grads.register(id, g * scale);
+            }
+        }
+    }
+    norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::EnvRng;
+    use crate::nn::{Activation, Init, Net, NetConfig};
+    use crate::ppo::dist::masked_log_probs;
+    use crate::ppo::loss::{LossCoefs, LossInput, ValueLoss, ppo_loss};
+    use burn::module::{ModuleMapper, Param};
+    use rand::{Rng, SeedableRng};
+
+    /// Adds `delta` to entry `index` of parameter `id`.
+    struct Nudge {
+        id: ParamId,
+        index: usize,
+        delta: f32,
+    }
+
+    impl ModuleMapper for Nudge {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let (id, tensor, mapper) = param.consume();
+            let tensor = if id == self.id {
+                let shape = tensor.shape();
+                let mut data: Vec<f32> = tensor.to_data().try_into_vec().unwrap();
+                data[self.index] += self.delta;
+                Tensor::from_data(TensorData::new(data, shape), &tensor.device())
+            } else {
+                tensor
+            };
+            Param::from_mapped_value(id, tensor, mapper)
+        }
+    }
+
+    /// The PPO loss of `actor` and `critic` on a fixed batch of 2 agents × 3 rows, with
+    /// behaviour log-probabilities `old` (`None`: derive them from this actor).
+    fn loss(actor: &Net, critic: &Net, device: &Device, old: Option<&[f32]>) -> (Tensor<1>, Vec<f32>) {
+        let mut rng = EnvRng::seed_from_u64(11);
+        let mut v =
+            |n: usize, lo: f32, hi: f32| -> Vec<f32> { (0..n).map(|_| rng.random_range(lo..hi)).collect() };
+        let x = Tensor::<3>::from_data(TensorData::new(v(2 * 3 * 4, -1.0, 1.0), [2, 3, 4]), device);
+        let (logits, _) = actor.forward(x.clone(), None);
+        let unavailable = Tensor::<2, Bool>::from_data(
+            TensorData::new((0..18).map(|k| k == 4 || k == 11).collect::<Vec<_>>(), [6, 3]),
+            device,
+        );
+        let log_probs = masked_log_probs(logits.reshape([6, 3]), unavailable);
+        let (values, _) = critic.forward(x, None);
+        let t1 = |d: Vec<f32>| Tensor::<1>::from_data(TensorData::new(d, [6]), device);
+        // Old log-probs make some ratios ≈ 1 and others far outside [0.8, 1.2].
+        let old: Vec<f32> = match old {
+            Some(o) => o.to_vec(),
+            None => (log_probs
+                .clone()
+                .detach()
+                .gather(1, Tensor::from_data(TensorData::new(vec![0i64, 2, 1, 0, 2, 0], [6, 1]), device))
+                .squeeze_dim::<1>(1)
+                + t1(vec![0.05, -0.04, 0.9, -0.8, 0.02, 0.6]))
+            .into_data()
+            .try_into_vec()
+            .unwrap(),
+        };
+        let input = LossInput {
+            log_probs,
+            actions: Tensor::from_data(TensorData::new(vec![0i64, 2, 1, 0, 2, 0], [6, 1]), device),
+            old_log_probs: t1(old.clone()),
+            advantages: t1(vec![1.0, -0.5, 2.0, 1.5, -1.0, -2.0]),
+            weights: t1(vec![1.0, 0.5, 1.0, 2.0, 1.0, 1.0]),
+            values: values.reshape([6]),
+            old_values: t1(vec![0.5, -3.0, 0.0, 2.0, 0.1, -0.2]),
+            targets: t1(vec![2.0, 1.0, -1.0, 12.0, 0.0, 0.3]),
+        };
+        let coefs = LossCoefs {
+            clip: 0.2,
+            value_clip: Some(0.2),
+            value_loss: ValueLoss::Huber,
+            huber_delta: 1.0,
+            value_coef: 0.5,
+            entropy_coef: 0.1,
+        };
+        (ppo_loss(input, &coefs).total, old)
+    }
+
+    #[test]
+    fn ppo_loss_gradient_matches_finite_differences() {
+        let device = Device::flex().autodiff();
+        let c = NetConfig {
+            hidden: 5,
+            layers: 1,
+            activation: Activation::Tanh,
+            layer_norm: true,
+            input_norm: false,
+            ..NetConfig::default()
+        };
+        let mut rng = EnvRng::seed_from_u64(2);
+        let mut init = Init::new(&mut rng, &device);
+        // A per-agent actor (2 groups) and a shared critic.
+        let actor = Net::new(&mut init, 2, 4, 3, 1.0, &c);
+        let critic = Net::new(&mut init, 1, 4, 1, 1.0, &c);
+        let (total, old) = loss(&actor, &critic, &device, None);
+        let mut grads = total.backward();
+        let ga = GradientsParams::from_module(&mut grads, &actor);
+        let gc = GradientsParams::from_module(&mut grads, &critic);
+        let h = 1e-2;
+        let mut checked = 0;
+        for (net_is_actor, ids) in [(true, list_param_ids(&actor)), (false, list_param_ids(&critic))] {
+            for id in ids {
+                let grad: Vec<f32> = if net_is_actor { ga.get::<3>(id) } else { gc.get::<3>(id) }
+                    .expect("every parameter has a gradient")
+                    .into_data()
+                    .try_into_vec()
+                    .unwrap();
+                for index in [0, grad.len() / 2, grad.len() - 1] {
+                    let at = |delta: f32| {
+                        let mut nudge = Nudge { id, index, delta };
+                        let (a, c) = if net_is_actor {
+                            (actor.clone().map(&mut nudge), critic.clone())
+                        } else {
+                            (actor.clone(), critic.clone().map(&mut nudge))
+                        };
+                        loss(&a, &c, &device, Some(&old)).0.into_scalar::<f32>()
+                    };
+                    let fd = (at(h) - at(-h)) / (2.0 * h);
+                    let tol = 2e-3 + 2e-2 * fd.abs();
+                    assert!(
+                        (fd - grad[index]).abs() < tol,
+                        "param {id} [{index}]: analytic {} vs finite difference {fd}",
+                        grad[index]
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 30, "{checked}");
+    }
+
+    #[test]
+    fn global_norm_clipping_scales_all_gradients_together() {
+        let device = Device::flex().autodiff();
+        let mut rng = EnvRng::seed_from_u64(4);
+        let c = NetConfig { hidden: 3, layers: 1, ..NetConfig::default() };
+        let net = Net::new(&mut Init::new(&mut rng, &device), 1, 2, 2, 1.0, &c);
+        let x = Tensor::<3>::from_data(TensorData::new(vec![1.0f32, -2.0, 0.5, 3.0], [1, 2, 2]), &device);
+        let loss = net.forward(x, None).0.sum() * 100.0;
+        let mut grads = GradientsParams::from_grads(loss.backward(), &net);
+        let before = clip_global_norm(&mut grads, &net, 1.0);
+        assert!(before > 1.0);
+        assert!((clip_global_norm(&mut grads, &net, 1e9) - 1.0).abs() < 1e-4);
+    }
+}

@@ -1,0 +1,518 @@
+//! The experiment runner: run directories, CSV logs, the evaluation and checkpoint schedule,
+//! interruption and resumption.
+//!
+//! A run directory `runs/<task>/<preset>/<algo>/seed<k>/` holds `config.toml` (resolved),
+//! `meta.json` (commit, crate version, command, machine, start/end, resumptions),
+//! `train.csv` (one row per iteration; identical for identical seeds), `perf.csv` (wall-clock
+//! throughput per iteration, which is not reproducible and so kept apart), `eval.csv`,
+//! `checkpoints/step<env_steps>.ckpt` and `summary.json`.
+
+use std::fs::OpenOptions;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use serde::Serialize;
+use serde_json::{Value, json};
+
+use crate::config::Config;
+use crate::error::Error;
+use crate::trainer::{EpisodeSummary, IterStats, Trainer, registry_factory};
+
+/// How a run is driven.
+#[derive(Clone, Default)]
+pub struct RunOptions {
+    /// The command line that started it (for `meta.json`).
+    pub command: String,
+    /// Set from outside (Ctrl-C) to checkpoint and stop after the current iteration.
+    pub stop: Arc<AtomicBool>,
+}
+
+/// Progress of a run after one iteration.
+pub struct Progress<'a> {
+    /// The iteration's statistics.
+    pub stats: &'a IterStats,
+    /// The run's total env-step budget.
+    pub total_steps: u64,
+    /// Env steps per second in this process so far.
+    pub sps: f64,
+    /// The latest greedy evaluation.
+    pub last_eval: Option<&'a EpisodeSummary>,
+}
+
+/// Receives a run's progress (the CLI draws a progress bar).
+pub trait Observer {
+    /// The run starts (or resumes) in `dir` at `env_steps` of `total`.
+    fn started(&mut self, dir: &Path, env_steps: u64, total: u64);
+    /// An iteration finished.
+    fn iteration(&mut self, progress: &Progress<'_>);
+}
+
+/// An observer that ignores everything.
+pub struct Silent;
+
+impl Observer for Silent {
+    fn started(&mut self, _dir: &Path, _env_steps: u64, _total: u64) {}
+    fn iteration(&mut self, _progress: &Progress<'_>) {}
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    /// The step budget was reached.
+    Completed,
+    /// Stopped on request after writing a checkpoint.
+    Interrupted,
+}
+
+/// One evaluation point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EvalPoint {
+    /// Env steps when it was taken.
+    pub env_steps: u64,
+    /// Greedy success rate.
+    pub success_rate: f32,
+    /// Greedy mean team return.
+    pub mean_return: f32,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Environment name.
+    pub env: String,
+    /// Algorithm name.
+    pub algo: String,
+    /// Run seed.
+    pub seed: u64,
+    /// How the run ended.
+    pub status: Status,
+    /// Env steps done.
+    pub env_steps: u64,
+    /// Iterations done.
+    pub iterations: u64,
+    /// Wall seconds of this process's part of the run.
+    pub wall_s: f64,
+    /// Env steps per second of this process's part of the run.
+    pub sps: f64,
+    /// The last evaluation.
+    pub final_eval: Option<EvalPoint>,
+    /// The best evaluated success rate.
+    pub best_success_rate: Option<f32>,
+    /// First evaluated env-step count with SR ≥ 0.9.
+    pub steps_to_sr_90: Option<u64>,
+    /// First evaluated env-step count with SR ≥ 0.95.
+    pub steps_to_sr_95: Option<u64>,
+}
+
+/// What a finished (or interrupted) run left.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    /// Its run directory.
+    pub dir: PathBuf,
+    /// Its summary.
+    pub summary: Summary,
+}
+
+/// `out/<task>/<preset>/<algo>/seed<k>`.
+pub fn run_dir(out: &Path, config: &Config) -> PathBuf {
+    let mut dir = out.to_path_buf();
+    for part in config.env.split('/') {
+        dir.push(part);
+    }
+    dir.join(&config.algo).join(format!("seed{}", config.seed))
+}
+
+fn unix_now() -> f64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn git(args: &[&str]) -> Option<String> {
+    let out = std::process::Command::new("git").args(args).output().ok()?;
+    out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+fn machine() -> Value {
+    let read = |p: &str| std::fs::read_to_string(p).ok();
+    let cpu = read("/proc/cpuinfo").and_then(|s| {
+        s.lines()
+            .find(|l| l.starts_with("model name"))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+    });
+    json!({
+        "hostname": read("/proc/sys/kernel/hostname").map(|s| s.trim().to_string()),
+        "os": std::env::consts::OS,
+        "arch": std::env::consts::ARCH,
+        "cpus": std::thread::available_parallelism().map_or(0, |n| n.get()),
+        "cpu": cpu,
+    })
+}
+
+fn write_file(path: &Path, text: &str) -> Result<(), Error> {
+    let tmp = crate::checkpoint::temp_path(path);
+    std::fs::write(&tmp, text).map_err(Error::io("writing", &tmp))?;
+    std::fs::rename(&tmp, path).map_err(Error::io("renaming into place", path))
+}
+
+fn write_json(path: &Path, value: &impl Serialize) -> Result<(), Error> {
+    write_file(path, &(serde_json::to_string_pretty(value).expect("JSON") + "\n"))
+}
+
+fn read_json(path: &Path) -> Result<Value, Error> {
+    let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
+    serde_json::from_str(&text)
+        .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() })
+}
+
+fn append_row(path: &Path, fields: &[String]) -> Result<(), Error> {
+    let mut f =
+        OpenOptions::new().create(true).append(true).open(path).map_err(Error::io("opening", path))?;
+    writeln!(f, "{}", fields.join(",")).map_err(Error::io("writing", path))
+}
+
+/// Drops the rows of a CSV log past `env_steps` (its first column), keeping the header.
+fn truncate_csv(path: &Path, env_steps: u64) -> Result<(), Error> {
+    let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
+    let mut kept = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
+        if k == 0 || step.is_some_and(|s| s <= env_steps) {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    write_file(path, &kept)
+}
+
+fn opt(x: Option<f32>) -> String {
+    x.map_or(String::new(), |v| v.to_string())
+}
+
+fn train_header(metrics: &[&str]) -> Vec<String> {
+    let mut h: Vec<String> =
+        ["env_steps", "iteration", "train/episodes", "train/success_rate", "train/return", "train/length"]
+            .map(String::from)
+            .to_vec();
+    h.extend(metrics.iter().map(|m| format!("train/{m}")));
+    h.extend(
+        ["loss/policy", "loss/value", "loss/entropy", "loss/approx_kl", "loss/clip_frac", "loss/grad_norm"]
+            .map(String::from),
+    );
+    h
+}
+
+fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
+    let t = s.train.as_ref();
+    let mut row = vec![
+        s.env_steps.to_string(),
+        s.iteration.to_string(),
+        t.map_or(0, |t| t.episodes).to_string(),
+        opt(t.map(|t| t.success_rate)),
+        opt(t.map(|t| t.mean_return)),
+        opt(t.map(|t| t.mean_length)),
+    ];
+    row.extend((0..n_metrics).map(|k| opt(t.map(|t| t.metrics[k].1))));
+    let l = &s.losses;
+    row.extend([l.policy, l.value, l.entropy, l.approx_kl, l.clip_frac, l.grad_norm].map(|v| v.to_string()));
+    row
+}
+
+fn eval_header(metrics: &[&str]) -> Vec<String> {
+    let mut h: Vec<String> =
+        ["env_steps", "eval/episodes", "eval/success_rate", "eval/return", "eval/length"]
+            .map(String::from)
+            .to_vec();
+    h.extend(metrics.iter().map(|m| format!("eval/{m}")));
+    h
+}
+
+fn eval_row(env_steps: u64, e: &EpisodeSummary) -> Vec<String> {
+    let mut row = vec![
+        env_steps.to_string(),
+        e.episodes.to_string(),
+        e.success_rate.to_string(),
+        e.mean_return.to_string(),
+        e.mean_length.to_string(),
+    ];
+    row.extend(e.metrics.iter().map(|(_, v)| v.to_string()));
+    row
+}
+
+/// The evaluation curve of a run directory (from `eval.csv`).
+pub fn read_eval_curve(dir: &Path) -> Result<Vec<EvalPoint>, Error> {
+    let path = dir.join("eval.csv");
+    let text = std::fs::read_to_string(&path).map_err(Error::io("reading", &path))?;
+    Ok(text
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            Some(EvalPoint {
+                env_steps: f.first()?.parse().ok()?,
+                success_rate: f.get(2)?.parse().ok()?,
+                mean_return: f.get(3)?.parse().ok()?,
+            })
+        })
+        .collect())
+}
+
+fn checkpoint_path(dir: &Path, env_steps: u64) -> PathBuf {
+    dir.join("checkpoints").join(format!("step{env_steps:012}.ckpt"))
+}
+
+/// The newest checkpoint of a run directory.
+pub fn latest_checkpoint(dir: &Path) -> Result<PathBuf, Error> {
+    let ckpts = dir.join("checkpoints");
+    let mut names: Vec<PathBuf> = std::fs::read_dir(&ckpts)
+        .map_err(|_| Error::NotARun(dir.to_path_buf()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "ckpt"))
+        .collect();
+    names.sort();
+    names.pop().ok_or_else(|| Error::NotARun(dir.to_path_buf()))
+}
+
+fn read_run_config(dir: &Path) -> Result<Config, Error> {
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(|_| Error::NotARun(dir.to_path_buf()))?;
+    Config::from_toml(&text, &path.display().to_string())
+}
+
+/// Starts a new run of `config` under `out` (see [`run_dir`]).
+pub fn train(
+    config: Config,
+    out: &Path,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunOutcome, Error> {
+    config.validate()?;
+    let dir = run_dir(out, &config);
+    if dir.join("config.toml").exists() {
+        return Err(Error::RunExists(dir));
+    }
+    std::fs::create_dir_all(dir.join("checkpoints")).map_err(Error::io("creating", &dir))?;
+    let trainer = Trainer::new(config.clone(), registry_factory(&config.env))?;
+    write_file(&dir.join("config.toml"), &config.to_toml())?;
+    let dirty = git(&["status", "--porcelain"]).map(|s| !s.is_empty());
+    write_json(
+        &dir.join("meta.json"),
+        &json!({
+            "git_commit": git(&["rev-parse", "HEAD"]),
+            "git_dirty": dirty,
+            "crate_version": env!("CARGO_PKG_VERSION"),
+            "command": opts.command,
+            "machine": machine(),
+            "start_unix": unix_now(),
+            "end_unix": null,
+            "resumes": [],
+        }),
+    )?;
+    let metrics = trainer.metric_names();
+    append_row(&dir.join("train.csv"), &train_header(metrics))?;
+    append_row(&dir.join("eval.csv"), &eval_header(metrics))?;
+    append_row(
+        &dir.join("perf.csv"),
+        &["env_steps", "perf/sps", "perf/rollout_s", "perf/update_s"].map(String::from),
+    )?;
+    drive(trainer, dir, opts, observer)
+}
+
+/// Continues the run in `dir` from its newest checkpoint, optionally with a new step budget.
+pub fn resume(
+    dir: &Path,
+    steps: Option<u64>,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunOutcome, Error> {
+    let mut config = read_run_config(dir)?;
+    if let Some(steps) = steps {
+        config.steps = steps;
+        config.validate()?;
+    }
+    let ckpt = latest_checkpoint(dir)?;
+    let trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env))?;
+    for log in ["train.csv", "eval.csv", "perf.csv"] {
+        truncate_csv(&dir.join(log), trainer.env_steps())?;
+    }
+    write_file(&dir.join("config.toml"), &config.to_toml())?;
+    let meta_path = dir.join("meta.json");
+    let mut meta = read_json(&meta_path)?;
+    if let Some(list) = meta.get_mut("resumes").and_then(Value::as_array_mut) {
+        list.push(json!({
+            "command": opts.command,
+            "start_unix": unix_now(),
+            "from_env_steps": trainer.env_steps(),
+            "checkpoint": ckpt.file_name().map(|n| n.to_string_lossy().to_string()),
+        }));
+    }
+    write_json(&meta_path, &meta)?;
+    drive(trainer, dir.to_path_buf(), opts, observer)
+}
+
+/// Greedy evaluation of the newest checkpoint of the run in `dir`.
+pub fn evaluate(dir: &Path, episodes: Option<usize>) -> Result<(u64, EpisodeSummary), Error> {
+    let config = read_run_config(dir)?;
+    let episodes = episodes.unwrap_or(config.eval_episodes);
+    if episodes == 0 {
+        return Err(Error::InvalidValue {
+            key: "episodes".into(),
+            value: "0".into(),
+            reason: "must be at least 1".into(),
+        });
+    }
+    let ckpt = latest_checkpoint(dir)?;
+    let mut trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env))?;
+    Ok((trainer.env_steps(), trainer.evaluate(episodes)?))
+}
+
+fn crossed(before: u64, after: u64, interval: u64) -> bool {
+    before / interval != after / interval
+}
+
+fn drive(
+    mut trainer: Trainer,
+    dir: PathBuf,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunOutcome, Error> {
+    let config = trainer.config().clone();
+    let total = config.steps;
+    let n_metrics = trainer.metric_names().len();
+    let start = Instant::now();
+    let start_steps = trainer.env_steps();
+    let mut last_ckpt = latest_checkpoint(&dir).ok();
+    let mut last_eval = None;
+    observer.started(&dir, start_steps, total);
+    if start_steps == 0 {
+        let e = trainer.evaluate(config.eval_episodes)?;
+        append_row(&dir.join("eval.csv"), &eval_row(0, &e))?;
+        last_eval = Some(e);
+    }
+    let mut status = Status::Completed;
+    while trainer.env_steps() < total {
+        let before = trainer.env_steps();
+        let stats = trainer.iterate().map_err(|e| match e {
+            Error::NonFiniteLoss { loss, value, step, .. } => {
+                Error::NonFiniteLoss { loss, value, step, last_checkpoint: last_ckpt.clone() }
+            }
+            other => other,
+        })?;
+        let now = stats.env_steps;
+        let sps = (now - start_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+        append_row(&dir.join("train.csv"), &train_row(&stats, n_metrics))?;
+        append_row(
+            &dir.join("perf.csv"),
+            &[now.to_string(), sps.to_string(), stats.rollout_s.to_string(), stats.update_s.to_string()],
+        )?;
+        if crossed(before, now, config.eval_interval) || now >= total {
+            let e = trainer.evaluate(config.eval_episodes)?;
+            append_row(&dir.join("eval.csv"), &eval_row(now, &e))?;
+            last_eval = Some(e);
+        }
+        observer.iteration(&Progress {
+            stats: &stats,
+            total_steps: total,
+            sps,
+            last_eval: last_eval.as_ref(),
+        });
+        let boundary = crossed(before, now, config.checkpoint_interval) || now >= total;
+        let stop = opts.stop.load(Ordering::SeqCst);
+        if boundary {
+            trainer.reseed_envs()?;
+        }
+        if boundary || stop {
+            let path = checkpoint_path(&dir, now);
+            trainer.save(&path)?;
+            last_ckpt = Some(path);
+        }
+        if stop && now < total {
+            status = Status::Interrupted;
+            break;
+        }
+    }
+    let curve = read_eval_curve(&dir)?;
+    let first_at = |sr: f32| curve.iter().find(|p| p.success_rate >= sr).map(|p| p.env_steps);
+    let wall_s = start.elapsed().as_secs_f64();
+    let summary = Summary {
+        env: config.env.clone(),
+        algo: config.algo.clone(),
+        seed: config.seed,
+        status,
+        env_steps: trainer.env_steps(),
+        iterations: trainer.iteration(),
+        wall_s,
+        sps: (trainer.env_steps() - start_steps) as f64 / wall_s.max(1e-9),
+        final_eval: curve.last().copied(),
+        best_success_rate: curve.iter().map(|p| p.success_rate).reduce(f32::max),
+        steps_to_sr_90: first_at(0.9),
+        steps_to_sr_95: first_at(0.95),
+    };
+    write_json(&dir.join("summary.json"), &summary)?;
+    let meta_path = dir.join("meta.json");
+    let mut meta = read_json(&meta_path)?;
+    meta["end_unix"] = json!(unix_now());
+    write_json(&meta_path, &meta)?;
+    Ok(RunOutcome { dir, summary })
+}
+
+/// Throughput of the whole training loop (rollout + update).
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// Environment.
+    pub env: String,
+    /// Algorithm.
+    pub algo: String,
+    /// Parallel envs.
+    pub n_envs: usize,
+    /// Steps per rollout.
+    pub rollout_len: usize,
+    /// Hidden width.
+    pub hidden: usize,
+    /// Recurrent networks.
+    pub gru: bool,
+    /// Timed iterations (after one warm-up iteration).
+    pub iterations: usize,
+    /// Env steps timed.
+    pub env_steps: u64,
+    /// Wall seconds timed.
+    pub seconds: f64,
+    /// Env steps per second of the whole loop.
+    pub env_steps_per_s: f64,
+    /// Agent steps per second of the whole loop.
+    pub agent_steps_per_s: f64,
+    /// Fraction of the time spent collecting rollouts.
+    pub rollout_fraction: f64,
+}
+
+/// Times `iterations` training iterations of `config` (no run directory is written).
+pub fn bench(config: Config, iterations: usize) -> Result<BenchReport, Error> {
+    config.validate()?;
+    let mut trainer = Trainer::new(config.clone(), registry_factory(&config.env))?;
+    trainer.iterate()?;
+    let start = Instant::now();
+    let mut rollout_s = 0.0;
+    for _ in 0..iterations {
+        rollout_s += trainer.iterate()?.rollout_s;
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let env_steps = iterations as u64 * config.batch_steps();
+    let sps = env_steps as f64 / seconds;
+    Ok(BenchReport {
+        env: config.env.clone(),
+        algo: config.algo.clone(),
+        n_envs: config.n_envs,
+        rollout_len: config.rollout_len,
+        hidden: config.network.hidden,
+        gru: config.network.gru,
+        iterations,
+        env_steps,
+        seconds,
+        env_steps_per_s: sps,
+        agent_steps_per_s: sps * trainer.spec().n_agents as f64,
+        rollout_fraction: rollout_s / seconds,
+    })
+}

@@ -1,0 +1,757 @@
+//! One run's learner: rollouts on a [`VecEnv`], PPO updates, greedy evaluation and the state a
+//! checkpoint holds.
+//!
+//! Random streams, all derived from the run seed ([`derive_seed`]): network initialisation,
+//! action sampling + minibatch shuffling (one generator, saved in checkpoints), training envs
+//! (re-seeded from the env-step count at every checkpoint boundary, so a resumed run sees the
+//! same episodes as an uninterrupted one) and evaluation envs (the same seeds at every
+//! evaluation).
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint;
+use crate::components::{Components, write_one_hot};
+use crate::config::Config;
+use crate::envs::{
+    EnvError, EnvRng, EnvSpec, EpisodeMetrics, FinishedEpisode, MultiAgentEnv, VecEnv, derive_seed, make_env,
+};
+use crate::error::Error;
+use crate::nn::{ActorCritic, Init, Net, Recurrence};
+use crate::ppo::dist::{greedy, masked_log_probs, masked_log_softmax, sample};
+use crate::ppo::loss::{LossCoefs, LossInput, ppo_loss};
+use crate::ppo::{Dims, MiniBatch, Rollout, ValueNorm, clip_global_norm};
+use crate::recipe::Recipe;
+
+/// Builds one environment of a run.
+pub type EnvFactory = Arc<dyn Fn() -> Result<Box<dyn MultiAgentEnv>, EnvError> + Send + Sync>;
+
+/// A factory for the registry environment `name`.
+pub fn registry_factory(name: &str) -> EnvFactory {
+    let name = name.to_string();
+    Arc::new(move || make_env(&name))
+}
+
+const INIT_STREAM: u64 = 1;
+const TRAIN_STREAM: u64 = 2;
+const ENV_STREAM: u64 = 3;
+const EVAL_STREAM: u64 = 4;
+
+/// The tensor device called `name` (`flex`; `cuda` and `wgpu` with those cargo features).
+pub fn device(name: &str) -> Result<Device, Error> {
+    match name {
+        "flex" => Ok(Device::flex()),
+        #[cfg(feature = "cuda")]
+        "cuda" => Ok(Device::cuda(0)),
+        #[cfg(feature = "wgpu")]
+        "wgpu" => Ok(Device::wgpu(Default::default())),
+        other => Err(Error::InvalidValue {
+            key: "device".into(),
+            value: other.to_string(),
+            reason: format!(
+                "this build has: flex{}{}",
+                if cfg!(feature = "cuda") { ", cuda" } else { "" },
+                if cfg!(feature = "wgpu") { ", wgpu" } else { "" }
+            ),
+        }),
+    }
+}
+
+/// Caps the global rayon pool the CPU backend computes on (first call wins).
+fn cap_threads(threads: usize) {
+    // An already-built global pool (an earlier run in this process) is kept as it is.
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(threads).build_global();
+}
+
+/// Means of the loss terms over one update's minibatches.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct LossStats {
+    /// Clipped surrogate loss.
+    pub policy: f32,
+    /// Value loss.
+    pub value: f32,
+    /// Policy entropy.
+    pub entropy: f32,
+    /// KL(old‖new) estimate.
+    pub approx_kl: f32,
+    /// Fraction of clipped ratios.
+    pub clip_frac: f32,
+    /// Global gradient norm before clipping.
+    pub grad_norm: f32,
+}
+
+/// Aggregate of finished episodes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeSummary {
+    /// Number of episodes.
+    pub episodes: usize,
+    /// Fraction that succeeded (SR).
+    pub success_rate: f32,
+    /// Mean team return (ER).
+    pub mean_return: f32,
+    /// Mean length.
+    pub mean_length: f32,
+    /// Means of the env's own metrics, by name (in the env's order; a JSON object).
+    #[serde(serialize_with = "as_map")]
+    pub metrics: Vec<(String, f32)>,
+}
+
+fn as_map<S: serde::Serializer>(pairs: &[(String, f32)], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_map(pairs.iter().map(|(k, v)| (k, v)))
+}
+
+impl EpisodeSummary {
+    fn of(episodes: &[EpisodeMetrics], names: &[&str]) -> Option<EpisodeSummary> {
+        if episodes.is_empty() {
+            return None;
+        }
+        let n = episodes.len() as f32;
+        let mean = |f: &dyn Fn(&EpisodeMetrics) -> f32| episodes.iter().map(f).sum::<f32>() / n;
+        Some(EpisodeSummary {
+            episodes: episodes.len(),
+            success_rate: mean(&|m| f32::from(u8::from(m.success))),
+            mean_return: mean(&|m| m.episode_return),
+            mean_length: mean(&|m| m.length as f32),
+            metrics: names
+                .iter()
+                .enumerate()
+                .map(|(k, name)| (name.to_string(), mean(&|m| m.extra[k])))
+                .collect(),
+        })
+    }
+}
+
+/// What one training iteration did.
+#[derive(Debug, Clone)]
+pub struct IterStats {
+    /// Env steps after it.
+    pub env_steps: u64,
+    /// Iterations done after it.
+    pub iteration: u64,
+    /// Training episodes that ended during its rollout.
+    pub train: Option<EpisodeSummary>,
+    /// Loss terms of its update.
+    pub losses: LossStats,
+    /// Seconds spent collecting the rollout.
+    pub rollout_s: f64,
+    /// Seconds spent in the update.
+    pub update_s: f64,
+}
+
+/// The checkpoint header.
+#[derive(Debug, Serialize, Deserialize)]
+struct Header {
+    crate_version: String,
+    config: Config,
+    env_steps: u64,
+    iteration: u64,
+    rng: EnvRng,
+    value_norm: Option<ValueNorm>,
+}
+
+/// Reusable host buffers of the acting path.
+struct Scratch {
+    features: Vec<f32>,
+    messages: Vec<f32>,
+    actions: Vec<usize>,
+    log_probs: Vec<f32>,
+}
+
+/// A learner with its environments.
+pub struct Trainer {
+    config: Config,
+    components: Components,
+    factory: EnvFactory,
+    spec: EnvSpec,
+    metric_names: &'static [&'static str],
+    device: Device,
+    train_device: Device,
+    model: ActorCritic,
+    optim: ModuleOptimizer,
+    value_norm: Option<ValueNorm>,
+    rng: EnvRng,
+    venv: VecEnv,
+    rollout: Rollout,
+    /// GRU states, agent-major `[N × E × H]`.
+    actor_h: Vec<f32>,
+    critic_h: Vec<f32>,
+    /// Whether each env's next step starts an episode.
+    starts: Vec<bool>,
+    env_steps: u64,
+    iteration: u64,
+    scratch: Scratch,
+}
+
+/// Sizes of the actor's inputs: features, messages, then the one-hot agent id.
+fn actor_dims(components: &Components, spec: &EnvSpec) -> (usize, usize, usize) {
+    let f = components.perception.dim(spec);
+    let m = components.messenger.dim(spec);
+    (f, m, f + m + spec.n_agents)
+}
+
+/// Writes `[E × N × Fa]` actor inputs for the observations `obs` `[E × N × obs_dim]`.
+fn write_actor_inputs(
+    components: &mut Components,
+    spec: &EnvSpec,
+    obs: &[f32],
+    scratch: &mut Scratch,
+    out: &mut [f32],
+) {
+    let (fd, md, width) = actor_dims(components, spec);
+    let (n, od) = (spec.n_agents, spec.obs_dim);
+    scratch.features.resize(n * fd, 0.0);
+    scratch.messages.resize(n * md, 0.0);
+    for (env_obs, env_out) in obs.chunks_exact(n * od).zip(out.chunks_exact_mut(n * width)) {
+        for i in 0..n {
+            components
+                .perception
+                .perceive(&env_obs[i * od..(i + 1) * od], &mut scratch.features[i * fd..(i + 1) * fd]);
+        }
+        components.messenger.exchange(&scratch.features, &mut scratch.messages);
+        for (i, row) in env_out.chunks_exact_mut(width).enumerate() {
+            row[..fd].copy_from_slice(&scratch.features[i * fd..(i + 1) * fd]);
+            row[fd..fd + md].copy_from_slice(&scratch.messages[i * md..(i + 1) * md]);
+            write_one_hot(i, &mut row[fd + md..]);
+        }
+    }
+}
+
+/// Writes `[E × N × Fc]` critic inputs.
+fn write_critic_inputs(components: &Components, spec: &EnvSpec, obs: &[f32], state: &[f32], out: &mut [f32]) {
+    let (n, od, sd) = (spec.n_agents, spec.obs_dim, spec.state_dim);
+    let width = components.critic.dim(spec);
+    for (e, env_out) in out.chunks_exact_mut(n * width).enumerate() {
+        for (i, row) in env_out.chunks_exact_mut(width).enumerate() {
+            components.critic.write(
+                spec,
+                &obs[e * n * od..(e + 1) * n * od],
+                &state[e * sd..(e + 1) * sd],
+                i,
+                row,
+            );
+        }
+    }
+}
+
+/// `[E × N × F]` → agent-major `[N × E × F]` (and back, with `from_agent_major`).
+fn transpose(src: &[f32], outer: usize, inner: usize, f: usize) -> Vec<f32> {
+    let mut dst = vec![0.0; src.len()];
+    for o in 0..outer {
+        for i in 0..inner {
+            let s = (o * inner + i) * f;
+            let d = (i * outer + o) * f;
+            dst[d..d + f].copy_from_slice(&src[s..s + f]);
+        }
+    }
+    dst
+}
+
+/// One inference pass of `net` over agent-major rows `[N × rows × F]`, with GRU state
+/// `[N × rows × H]` if the net is recurrent. Returns outputs `[N × rows × out]` and the new state.
+fn infer(
+    net: &Net,
+    device: &Device,
+    x: Vec<f32>,
+    n: usize,
+    f: usize,
+    h: Option<&[f32]>,
+) -> (Vec<f32>, Option<Vec<f32>>) {
+    let rows = x.len() / (n * f);
+    let x = Tensor::<3>::from_data(TensorData::new(x, [n, rows, f]), device);
+    let rec = h.map(|h| {
+        let hidden = h.len() / (n * rows);
+        Recurrence {
+            h0: Tensor::from_data(TensorData::new(h.to_vec(), [n, rows, hidden]), device),
+            keep: Tensor::ones([n, rows, 1], device),
+            len: 1,
+        }
+    });
+    let (out, h) = net.forward(x, rec);
+    let read = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32 output");
+    (read(out), h.map(read))
+}
+
+/// Zeroes the agent-major GRU state `[N × E × H]` of every env in `reset`.
+fn reset_hidden(h: &mut [f32], reset: &[bool], hidden: usize) {
+    let e_count = reset.len();
+    for (row, chunk) in h.chunks_exact_mut(hidden).enumerate() {
+        if reset[row % e_count] {
+            chunk.fill(0.0);
+        }
+    }
+}
+
+impl Trainer {
+    /// A fresh learner for a validated `config`, with envs from `factory`.
+    pub fn new(config: Config, factory: EnvFactory) -> Result<Trainer, Error> {
+        Self::build(config, factory, 0)
+    }
+
+    fn build(config: Config, factory: EnvFactory, env_steps: u64) -> Result<Trainer, Error> {
+        cap_threads(config.threads);
+        let recipe = Recipe::by_name(&config.algo)?;
+        let components = recipe.components();
+        let device = device(&config.device)?;
+        let train_device = device.clone().autodiff();
+        let probe = factory()?;
+        let (spec, metric_names) = (probe.spec().clone(), probe.metric_names());
+        let (_, _, actor_in) = actor_dims(&components, &spec);
+        let critic_in = components.critic.dim(&spec);
+        let c = &config.network;
+        let mut init_rng = EnvRng::seed_from_u64(derive_seed(config.seed, INIT_STREAM));
+        let model = ActorCritic::new(
+            &mut Init::new(&mut init_rng, &train_device),
+            spec.n_agents,
+            actor_in,
+            critic_in,
+            spec.n_actions,
+            c,
+        );
+        let optim = AdamConfig::new().with_epsilon(config.ppo.adam_eps as f32).init();
+        let hidden = if c.gru { c.hidden } else { 0 };
+        let dims = Dims {
+            steps: config.rollout_len,
+            envs: config.n_envs,
+            agents: spec.n_agents,
+            actor_in,
+            critic_in,
+            actions: spec.n_actions,
+            hidden,
+        };
+        let venv = Self::make_venv(&config, &factory, env_steps)?;
+        let state_len = config.n_envs * spec.n_agents * hidden;
+        Ok(Trainer {
+            value_norm: config.ppo.value_norm.then(|| ValueNorm::new(config.ppo.value_norm_beta)),
+            rng: EnvRng::seed_from_u64(derive_seed(config.seed, TRAIN_STREAM)),
+            rollout: Rollout::new(dims),
+            actor_h: vec![0.0; state_len],
+            critic_h: vec![0.0; state_len],
+            starts: vec![true; config.n_envs],
+            scratch: Scratch {
+                features: Vec::new(),
+                messages: Vec::new(),
+                actions: vec![0; config.n_envs * spec.n_agents],
+                log_probs: vec![0.0; spec.n_actions],
+            },
+            env_steps,
+            iteration: 0,
+            config,
+            components,
+            factory,
+            spec,
+            metric_names,
+            device,
+            train_device,
+            model,
+            optim,
+            venv,
+        })
+    }
+
+    fn make_venv(config: &Config, factory: &EnvFactory, env_steps: u64) -> Result<VecEnv, Error> {
+        let envs = (0..config.n_envs).map(|_| factory()).collect::<Result<Vec<_>, _>>()?;
+        let seed = derive_seed(derive_seed(config.seed, ENV_STREAM), env_steps);
+        Ok(VecEnv::new(envs, seed, 1))
+    }
+
+    /// The run's config.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+    /// The environment's spec.
+    pub fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+    /// Names of the env's episode metrics.
+    pub fn metric_names(&self) -> &'static [&'static str] {
+        self.metric_names
+    }
+    /// Env steps done.
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+    /// Iterations done.
+    pub fn iteration(&self) -> u64 {
+        self.iteration
+    }
+
+    /// Starts fresh episodes in every training env, seeded from the env-step count.
+    pub fn reseed_envs(&mut self) -> Result<(), Error> {
+        self.venv = Self::make_venv(&self.config, &self.factory, self.env_steps)?;
+        self.starts.fill(true);
+        self.actor_h.fill(0.0);
+        self.critic_h.fill(0.0);
+        Ok(())
+    }
+
+    /// One iteration: a rollout of `rollout_len` steps in every env, then a PPO update.
+    pub fn iterate(&mut self) -> Result<IterStats, Error> {
+        let t0 = Instant::now();
+        let episodes = self.collect();
+        self.components.bonus.add(&mut self.rollout);
+        let p = &self.config.ppo;
+        self.rollout.compute_advantages(p.gamma as f32, p.gae_lambda as f32);
+        self.components.weighting.weigh(&mut self.rollout);
+        let t1 = Instant::now();
+        let losses = self.update()?;
+        self.iteration += 1;
+        Ok(IterStats {
+            env_steps: self.env_steps,
+            iteration: self.iteration,
+            train: EpisodeSummary::of(&episodes, self.metric_names),
+            losses,
+            rollout_s: (t1 - t0).as_secs_f64(),
+            update_s: t1.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Values (de-normalised) of the critic inputs `[E × N × Fc]` under GRU state `h`.
+    fn values(&self, net: &Net, critic_in: &[f32], h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
+        let d = self.rollout.dims;
+        let x = transpose(critic_in, d.envs, d.agents, d.critic_in);
+        let (v, h) = infer(net, &self.device, x, d.agents, d.critic_in, h);
+        let v = transpose(&v, d.agents, d.envs, 1);
+        let v = match &self.value_norm {
+            Some(vn) => v.into_iter().map(|x| vn.denormalize(x)).collect(),
+            None => v,
+        };
+        (v, h)
+    }
+
+    /// Collects one rollout; returns the episodes that ended during it.
+    fn collect(&mut self) -> Vec<EpisodeMetrics> {
+        let model = self.model.valid();
+        let d = self.rollout.dims;
+        let (n, e_count, a) = (d.agents, d.envs, d.actions);
+        let per_step = e_count * n;
+        let recurrent = d.hidden > 0;
+        let mut ended = Vec::new();
+        let mut critic_final = vec![0.0; per_step * d.critic_in];
+        for t in 0..d.steps {
+            let s = t * per_step;
+            let r = &mut self.rollout;
+            write_actor_inputs(
+                &mut self.components,
+                &self.spec,
+                self.venv.obs(),
+                &mut self.scratch,
+                &mut r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in],
+            );
+            write_critic_inputs(
+                &self.components,
+                &self.spec,
+                self.venv.obs(),
+                self.venv.state(),
+                &mut r.critic_in[s * d.critic_in..(s + per_step) * d.critic_in],
+            );
+            r.avail[s * a..(s + per_step) * a].copy_from_slice(self.venv.avail());
+            r.starts[t * e_count..(t + 1) * e_count].copy_from_slice(&self.starts);
+            if recurrent {
+                reset_hidden(&mut self.actor_h, &self.starts, d.hidden);
+                reset_hidden(&mut self.critic_h, &self.starts, d.hidden);
+                let hs = s * d.hidden..(s + per_step) * d.hidden;
+                r.actor_h[hs.clone()].copy_from_slice(&transpose(&self.actor_h, n, e_count, d.hidden));
+                r.critic_h[hs].copy_from_slice(&transpose(&self.critic_h, n, e_count, d.hidden));
+            }
+            let x =
+                transpose(&r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in], e_count, n, d.actor_in);
+            let (logits, actor_h) =
+                infer(&model.actor, &self.device, x, n, d.actor_in, recurrent.then_some(&self.actor_h[..]));
+            let critic_in = &self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in];
+            let (values, critic_h) =
+                self.values(&model.critic, critic_in, recurrent.then_some(&self.critic_h[..]));
+            let r = &mut self.rollout;
+            for e in 0..e_count {
+                for i in 0..n {
+                    let k = s + e * n + i;
+                    let row = (i * e_count + e) * a;
+                    masked_log_softmax(
+                        &logits[row..row + a],
+                        &r.avail[k * a..(k + 1) * a],
+                        &mut self.scratch.log_probs,
+                    );
+                    let (action, lp) = sample(&self.scratch.log_probs, &mut self.rng);
+                    self.scratch.actions[e * n + i] = action;
+                    r.actions[k] = action;
+                    r.log_probs[k] = lp;
+                }
+            }
+            r.values[s..s + per_step].copy_from_slice(&values);
+            let finished: Vec<FinishedEpisode> = self.venv.step(&self.scratch.actions).to_vec();
+            ended.extend(finished.iter().map(|f| f.metrics));
+            let r = &mut self.rollout;
+            for e in 0..e_count {
+                r.rewards[s + e * n..s + (e + 1) * n].fill(self.venv.reward()[e]);
+            }
+            r.terminated[t * e_count..(t + 1) * e_count].copy_from_slice(self.venv.terminated());
+            r.truncated[t * e_count..(t + 1) * e_count].copy_from_slice(self.venv.truncated());
+            if self.venv.truncated().iter().any(|&x| x) {
+                write_critic_inputs(
+                    &self.components,
+                    &self.spec,
+                    self.venv.final_obs(),
+                    self.venv.final_state(),
+                    &mut critic_final,
+                );
+                let (boot, _) = self.values(&model.critic, &critic_final, critic_h.as_deref());
+                self.rollout.bootstrap[s..s + per_step].copy_from_slice(&boot);
+            }
+            for e in 0..e_count {
+                self.starts[e] = self.venv.terminated()[e] || self.venv.truncated()[e];
+            }
+            if let (Some(ah), Some(ch)) = (actor_h, critic_h) {
+                self.actor_h = ah;
+                self.critic_h = ch;
+            }
+        }
+        let mut last_in = vec![0.0; per_step * d.critic_in];
+        write_critic_inputs(&self.components, &self.spec, self.venv.obs(), self.venv.state(), &mut last_in);
+        if recurrent {
+            reset_hidden(&mut self.critic_h, &self.starts, d.hidden);
+        }
+        let (last, _) = self.values(&model.critic, &last_in, recurrent.then_some(&self.critic_h[..]));
+        self.rollout.last_values.copy_from_slice(&last);
+        self.env_steps += (d.steps * e_count) as u64;
+        ended
+    }
+
+    /// The PPO loss terms of one minibatch under the current model.
+    fn loss(&self, mb: &MiniBatch) -> crate::ppo::loss::LossTerms {
+        let p = &self.config.ppo;
+        let (actor_rec, critic_rec) = match &mb.recurrence {
+            Some((a, c)) => (Some(a.clone()), Some(c.clone())),
+            None => (None, None),
+        };
+        let (logits, _) = self.model.actor.forward(mb.actor_in.clone(), actor_rec);
+        let [n, rows, a] = logits.dims();
+        let log_probs = masked_log_probs(logits.reshape([n * rows, a]), mb.unavailable.clone());
+        let (values, _) = self.model.critic.forward(mb.critic_in.clone(), critic_rec);
+        let coefs = LossCoefs {
+            clip: p.clip as f32,
+            value_clip: p.value_clip.then_some(p.clip as f32),
+            value_loss: p.value_loss,
+            huber_delta: p.huber_delta as f32,
+            value_coef: p.value_coef as f32,
+            entropy_coef: p.entropy_coef as f32,
+        };
+        let mut terms = ppo_loss(
+            LossInput {
+                log_probs,
+                actions: mb.actions.clone(),
+                old_log_probs: mb.old_log_probs.clone(),
+                advantages: mb.advantages.clone(),
+                weights: mb.weights.clone(),
+                values: values.reshape([n * rows]),
+                old_values: mb.old_values.clone(),
+                targets: mb.targets.clone(),
+            },
+            &coefs,
+        );
+        if let Some(aux) = self.components.aux.loss(mb) {
+            terms.total = terms.total + aux;
+        }
+        terms
+    }
+
+    /// PPO epochs over the current rollout.
+    fn update(&mut self) -> Result<LossStats, Error> {
+        let p = self.config.ppo.clone();
+        if let Some(vn) = &mut self.value_norm {
+            vn.update(&self.rollout.returns);
+        }
+        let norm = |x: &f32| self.value_norm.as_ref().map_or(*x, |vn| vn.normalize(*x));
+        let old_values: Vec<f32> = self.rollout.values.iter().map(norm).collect();
+        let targets: Vec<f32> = self.rollout.returns.iter().map(norm).collect();
+        if p.advantage_norm {
+            self.rollout.normalize_advantages();
+        }
+        let d = self.rollout.dims;
+        let len = if d.hidden > 0 { self.config.network.chunk_len } else { 1 };
+        let mut units: Vec<(usize, usize)> =
+            (0..d.steps / len).flat_map(|c| (0..d.envs).map(move |e| (c, e))).collect();
+        let per_batch = units.len().div_ceil(p.minibatches);
+        let mut sum = [0.0f64; 6];
+        let mut count = 0;
+        for _ in 0..p.epochs {
+            units.shuffle(&mut self.rng);
+            for chunk in units.chunks(per_batch) {
+                let mb =
+                    MiniBatch::gather(&self.rollout, chunk, len, &old_values, &targets, &self.train_device);
+                let terms = self.loss(&mb);
+                let scalars: Vec<f32> = Tensor::cat(
+                    vec![
+                        terms.total.clone(),
+                        terms.policy,
+                        terms.value,
+                        terms.entropy,
+                        terms.approx_kl,
+                        terms.clip_frac,
+                    ],
+                    0,
+                )
+                .into_data()
+                .try_into_vec()
+                .expect("f32 losses");
+                for (name, value) in ["total", "policy", "value", "entropy"].iter().zip(&scalars) {
+                    if !value.is_finite() {
+                        return Err(Error::NonFiniteLoss {
+                            loss: name,
+                            value: *value,
+                            step: self.env_steps,
+                            last_checkpoint: None,
+                        });
+                    }
+                }
+                let mut grads = GradientsParams::from_grads(terms.total.backward(), &self.model);
+                let grad_norm = clip_global_norm(&mut grads, &self.model, p.max_grad_norm as f32);
+                if !grad_norm.is_finite() {
+                    return Err(Error::NonFiniteLoss {
+                        loss: "gradient",
+                        value: grad_norm,
+                        step: self.env_steps,
+                        last_checkpoint: None,
+                    });
+                }
+                self.model = self.optim.step(p.lr, self.model.clone(), grads);
+                for (acc, v) in sum.iter_mut().zip(scalars[1..].iter().chain([&grad_norm])) {
+                    *acc += f64::from(*v);
+                }
+                count += 1;
+            }
+        }
+        let mean = |k: usize| (sum[k] / f64::from(count)) as f32;
+        Ok(LossStats {
+            policy: mean(0),
+            value: mean(1),
+            entropy: mean(2),
+            approx_kl: mean(3),
+            clip_frac: mean(4),
+            grad_norm: mean(5),
+        })
+    }
+
+    /// Greedy evaluation: one episode in each of `episodes` envs seeded from the run seed (the
+    /// same episodes at every call).
+    pub fn evaluate(&mut self, episodes: usize) -> Result<EpisodeSummary, Error> {
+        let model = self.model.valid();
+        let envs = (0..episodes).map(|_| (self.factory)()).collect::<Result<Vec<_>, _>>()?;
+        let mut venv = VecEnv::new(envs, derive_seed(self.config.seed, EVAL_STREAM), 1);
+        let (n, a) = (self.spec.n_agents, self.spec.n_actions);
+        let (_, _, width) = actor_dims(&self.components, &self.spec);
+        let hidden = self.rollout.dims.hidden;
+        let mut h = vec![0.0; n * episodes * hidden];
+        let mut inputs = vec![0.0; episodes * n * width];
+        let mut actions = vec![0; episodes * n];
+        let mut log_probs = vec![0.0; a];
+        let mut results: Vec<Option<EpisodeMetrics>> = vec![None; episodes];
+        let mut done = vec![false; episodes];
+        while results.iter().any(Option::is_none) {
+            write_actor_inputs(&mut self.components, &self.spec, venv.obs(), &mut self.scratch, &mut inputs);
+            let x = transpose(&inputs, episodes, n, width);
+            let (logits, h_next) =
+                infer(&model.actor, &self.device, x, n, width, (hidden > 0).then_some(&h[..]));
+            for e in 0..episodes {
+                for i in 0..n {
+                    let row = (i * episodes + e) * a;
+                    let k = (e * n + i) * a;
+                    masked_log_softmax(&logits[row..row + a], &venv.avail()[k..k + a], &mut log_probs);
+                    actions[e * n + i] = greedy(&log_probs);
+                }
+            }
+            done.fill(false);
+            for f in venv.step(&actions) {
+                results[f.env].get_or_insert(f.metrics);
+                done[f.env] = true;
+            }
+            if let Some(next) = h_next {
+                h = next;
+                reset_hidden(&mut h, &done, hidden);
+            }
+        }
+        let results: Vec<EpisodeMetrics> = results.into_iter().flatten().collect();
+        Ok(EpisodeSummary::of(&results, self.metric_names).expect("at least one episode"))
+    }
+
+    /// Writes a checkpoint of the learner (model, optimizer, value normaliser, RNG, counters).
+    pub fn save(&self, path: &std::path::Path) -> Result<(), Error> {
+        let fail = |what: &str, e: &dyn std::fmt::Display| Error::Checkpoint {
+            path: path.to_path_buf(),
+            reason: format!("cannot encode the {what}: {e}"),
+        };
+        let model = self.model.clone().into_record().into_bytes().map_err(|e| fail("model", &e))?;
+        let optimizer = self.optim.into_bytes().map_err(|e| fail("optimizer", &e))?;
+        let header = Header {
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            config: self.config.clone(),
+            env_steps: self.env_steps,
+            iteration: self.iteration,
+            rng: self.rng.clone(),
+            value_norm: self.value_norm.clone(),
+        };
+        checkpoint::write(
+            path,
+            &checkpoint::Parts {
+                header: serde_json::to_vec(&header).map_err(|e| fail("header", &e))?,
+                model: model.to_vec(),
+                optimizer: optimizer.to_vec(),
+            },
+        )
+    }
+
+    /// Restores a learner from a checkpoint. The checkpoint's config must equal `config` in
+    /// everything but `steps` (the budget may be extended); the envs restart from the seeds of
+    /// the checkpoint's env-step count.
+    pub fn load(path: &std::path::Path, config: &Config, factory: EnvFactory) -> Result<Trainer, Error> {
+        let bad = |reason: String| Error::Checkpoint { path: path.to_path_buf(), reason };
+        let parts = checkpoint::read(path)?;
+        let header: Header =
+            serde_json::from_slice(&parts.header).map_err(|e| bad(format!("unreadable header: {e}")))?;
+        let mut saved = header.config.clone();
+        saved.steps = config.steps;
+        if &saved != config {
+            return Err(bad(format!(
+                "it was written by a run with a different config:\n--- checkpoint\n{}--- run\n{}",
+                saved.to_toml(),
+                config.to_toml()
+            )));
+        }
+        let mut t = Self::build(config.clone(), factory, header.env_steps)?;
+        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(parts.model))
+            .map_err(|e| bad(format!("unreadable model: {e}")))?;
+        t.model = t
+            .model
+            .clone()
+            .try_load_record(record)
+            .map_err(|e| bad(format!("model does not match the config: {e}")))?;
+        t.optim = t
+            .optim
+            .clone()
+            .from_bytes(Bytes::from_bytes_vec(parts.optimizer))
+            .map_err(|e| bad(format!("unreadable optimizer state: {e}")))?;
+        t.rng = header.rng;
+        t.value_norm = header.value_norm;
+        t.iteration = header.iteration;
+        Ok(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transpose_round_trips() {
+        let src: Vec<f32> = (0..12).map(|v| v as f32).collect();
+        let t = transpose(&src, 3, 2, 2);
+        assert_eq!(&t[..4], &[0.0, 1.0, 4.0, 5.0]);
+        assert_eq!(transpose(&t, 2, 3, 2), src);
+    }
+}

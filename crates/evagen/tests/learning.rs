@@ -1,0 +1,54 @@
+//! Learning tests that can fail: MAPPO and IPPO must solve the 2-agent corridor
+//! (tests/common) to ≥ 90% greedy success within a small budget, for 3 seeds each.
+
+mod common;
+
+use evagen::{Config, Trainer};
+
+/// Env-step budget per seed.
+const BUDGET: u64 = 24_000;
+
+/// Env steps until greedy SR ≥ 0.9 (evaluated after every iteration), or `None`.
+fn steps_to_solve(algo: &str, seed: u64, extra: &[&str]) -> Option<u64> {
+    let mut sets: Vec<String> = [
+        format!("algo={algo}"),
+        format!("seed={seed}"),
+        format!("steps={BUDGET}"),
+        "n_envs=16".into(),
+        "rollout_len=20".into(),
+        "ppo.epochs=4".into(),
+        "ppo.lr=2e-3".into(),
+    ]
+    .into();
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    let config = Config::resolve(None, &sets).expect("valid config");
+    let mut trainer = Trainer::new(config, common::corridor(false)).expect("trainer");
+    while trainer.env_steps() < BUDGET {
+        trainer.iterate().expect("finite losses");
+        if trainer.evaluate(32).expect("eval").success_rate >= 0.9 {
+            return Some(trainer.env_steps());
+        }
+    }
+    None
+}
+
+fn check(algo: &str, extra: &[&str]) {
+    let results: Vec<Option<u64>> = (0..3).map(|seed| steps_to_solve(algo, seed, extra)).collect();
+    eprintln!("{algo} {extra:?}: env steps to SR ≥ 0.9 per seed: {results:?}");
+    assert!(results.iter().all(Option::is_some), "{algo} {extra:?} failed: {results:?}");
+}
+
+#[test]
+fn mappo_solves_the_corridor() {
+    check("mappo", &[]);
+}
+
+#[test]
+fn ippo_solves_the_corridor() {
+    check("ippo", &[]);
+}
+
+#[test]
+fn recurrent_mappo_solves_the_corridor() {
+    check("mappo", &["network.gru=true", "network.chunk_len=10"]);
+}

@@ -1,0 +1,146 @@
+//! The experiment runner: reproducibility, exact resumption, interruption and clear errors.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use evagen::run::{self, RunOptions, Silent, Status};
+use evagen::{Config, Error, Trainer};
+
+/// A tiny Pass/CRB run: 100 env steps per iteration, 6 iterations, checkpoints at 300 and 600.
+fn config(seed: u64) -> Config {
+    let sets: Vec<String> = [
+        "env=pass/CRB",
+        "algo=mappo",
+        "n_envs=4",
+        "rollout_len=25",
+        "steps=600",
+        "eval_interval=200",
+        "eval_episodes=2",
+        "checkpoint_interval=300",
+        "ppo.epochs=2",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([format!("seed={seed}")])
+    .collect();
+    Config::resolve(None, &sets).unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("evagen-runs-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn opts() -> RunOptions {
+    RunOptions { command: "test".into(), stop: Arc::new(AtomicBool::new(false)) }
+}
+
+#[test]
+fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
+    let (a, b) = (scratch("a"), scratch("b"));
+    let ra = run::train(config(0), &a, &opts(), &mut Silent).unwrap();
+    let rb = run::train(config(0), &b, &opts(), &mut Silent).unwrap();
+    assert_eq!(ra.dir, run::run_dir(&a, &config(0)));
+    assert!(ra.dir.ends_with("pass/CRB/mappo/seed0"));
+    for f in ["train.csv", "eval.csv", "config.toml"] {
+        assert_eq!(read(&ra.dir.join(f)), read(&rb.dir.join(f)), "{f} differs between identical runs");
+    }
+    assert_eq!(read(&ra.dir.join("train.csv")).lines().count(), 7);
+    assert_eq!(read(&ra.dir.join("eval.csv")).lines().count(), 5, "evals at 0, 200, 400, 600");
+    let meta: serde_json::Value = serde_json::from_str(&read(&ra.dir.join("meta.json"))).unwrap();
+    assert_eq!(meta["command"], "test");
+    assert!(meta["end_unix"].as_f64().is_some());
+    let summary: serde_json::Value = serde_json::from_str(&read(&ra.dir.join("summary.json"))).unwrap();
+    assert_eq!(summary["status"], "completed");
+    assert_eq!(summary["env_steps"], 600);
+
+    // A different seed trains differently.
+    let c = scratch("c");
+    let rc = run::train(config(1), &c, &opts(), &mut Silent).unwrap();
+    assert_ne!(read(&ra.dir.join("train.csv")), read(&rc.dir.join("train.csv")));
+
+    // Kill after the 300-step checkpoint: the logs ran ahead of it, the last checkpoint and
+    // the summary are missing. Resuming must rewrite exactly the uninterrupted run.
+    let ckpts = rb.dir.join("checkpoints");
+    std::fs::remove_file(ckpts.join("step000000000600.ckpt")).unwrap();
+    std::fs::remove_file(rb.dir.join("summary.json")).unwrap();
+    let resumed = run::resume(&rb.dir, None, &opts(), &mut Silent).unwrap();
+    assert_eq!(resumed.summary.status, Status::Completed);
+    for f in ["train.csv", "eval.csv"] {
+        assert_eq!(read(&ra.dir.join(f)), read(&rb.dir.join(f)), "{f} differs after resume");
+    }
+    let meta: serde_json::Value = serde_json::from_str(&read(&rb.dir.join("meta.json"))).unwrap();
+    assert_eq!(meta["resumes"][0]["from_env_steps"], 300);
+
+    // Evaluating the finished run reproduces its last evaluation.
+    let (steps, e) = run::evaluate(&ra.dir, None).unwrap();
+    assert_eq!(steps, 600);
+    let last = run::read_eval_curve(&ra.dir).unwrap().pop().unwrap();
+    assert_eq!((e.success_rate, e.mean_return), (last.success_rate, last.mean_return));
+
+    // Starting the same run again is refused.
+    let err = run::train(config(0), &a, &opts(), &mut Silent).unwrap_err();
+    assert!(matches!(err, Error::RunExists(_)), "{err}");
+    for d in [a, b, c] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn interrupt_checkpoints_and_resume_finishes_and_bad_checkpoints_are_refused() {
+    let dir = scratch("stop");
+    let stop = RunOptions { command: "test".into(), stop: Arc::new(AtomicBool::new(true)) };
+    let out = run::train(config(2), &dir, &stop, &mut Silent).unwrap();
+    assert_eq!(out.summary.status, Status::Interrupted);
+    assert_eq!(out.summary.env_steps, 100);
+    let ckpt = run::latest_checkpoint(&out.dir).unwrap();
+    assert!(ckpt.ends_with("step000000000100.ckpt"));
+
+    // A config that differs from the checkpoint's is a clear error.
+    let cfg_path = out.dir.join("config.toml");
+    let original = read(&cfg_path);
+    std::fs::write(&cfg_path, original.replace("lr = 0.0005", "lr = 0.001")).unwrap();
+    let err = run::resume(&out.dir, None, &opts(), &mut Silent).unwrap_err().to_string();
+    assert!(err.contains("different config"), "{err}");
+    std::fs::write(&cfg_path, &original).unwrap();
+
+    // Resuming finishes the budget (a longer one, here).
+    let done = run::resume(&out.dir, Some(800), &opts(), &mut Silent).unwrap();
+    assert_eq!(done.summary.status, Status::Completed);
+    assert_eq!(done.summary.env_steps, 800);
+
+    // A corrupt checkpoint is an error, never a fresh start.
+    let ckpt = run::latest_checkpoint(&out.dir).unwrap();
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&ckpt, bytes).unwrap();
+    let err = run::resume(&out.dir, Some(900), &opts(), &mut Silent).unwrap_err().to_string();
+    assert!(err.contains("checksum"), "{err}");
+    let err = run::evaluate(&out.dir, Some(1)).unwrap_err().to_string();
+    assert!(err.contains("checksum"), "{err}");
+
+    // Not a run directory.
+    let err = run::resume(&dir, None, &opts(), &mut Silent).unwrap_err();
+    assert!(matches!(err, Error::NotARun(_)), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_nan_loss_stops_training_with_the_step_and_the_loss() {
+    let config =
+        Config::resolve(None, &["n_envs=2".into(), "rollout_len=8".into(), "steps=64".into()]).unwrap();
+    let mut trainer = Trainer::new(config, common::corridor(true)).unwrap();
+    let err = trainer.iterate().unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, Error::NonFiniteLoss { step: 16, .. }), "{msg}");
+    assert!(msg.contains("non-finite") && msg.contains("at env step 16"), "{msg}");
+}
