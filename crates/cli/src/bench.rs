@@ -1,4 +1,4 @@
-//! `evagen bench env`: throughput of a vectorised environment under random legal actions.
+//! `evagen bench env`: throughput of vectorised environments under random legal actions.
 
 use std::time::Instant;
 
@@ -8,89 +8,128 @@ use evagen_envs::{VecEnv, env_rng, make_env};
 /// Arguments of `evagen bench env`.
 #[derive(clap::Args)]
 pub struct BenchEnvArgs {
-    /// Registered environment name, e.g. `pass/TCB`.
-    name: String,
+    /// Registered environment names, e.g. `pass/TCB 8m/FULL`.
+    #[arg(required = true)]
+    names: Vec<String>,
     /// Number of parallel envs E.
     #[arg(long, default_value_t = 64)]
     envs: usize,
-    /// Vectorised steps to time (after a warm-up of a tenth as many).
+    /// Vectorised steps per timed repeat (after a warm-up of a tenth as many).
     #[arg(long, default_value_t = 20_000)]
     steps: usize,
+    /// Timed repeats per env; the median is reported with the range.
+    #[arg(long, default_value_t = 1)]
+    repeat: usize,
     /// Stepping threads (1 = the calling thread only).
     #[arg(long, default_value_t = 1)]
     threads: usize,
     /// Seed of envs and actions.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Print JSON instead of text.
-    #[arg(long)]
+    /// Print one JSON object per env instead of text.
+    #[arg(long, conflicts_with = "markdown")]
     json: bool,
+    /// Print a Markdown table instead of text.
+    #[arg(long)]
+    markdown: bool,
 }
 
-/// Result of one environment benchmark.
+/// Result of benchmarking one environment.
 #[derive(serde::Serialize)]
-struct EnvBench<'a> {
-    env: &'a str,
+struct EnvBench {
+    env: String,
+    agents: usize,
     envs: usize,
     threads: usize,
     steps: usize,
-    seconds: f64,
-    env_steps_per_s: f64,
+    repeats: usize,
+    /// Median over repeats.
     agent_steps_per_s: f64,
+    /// Median over repeats.
+    env_steps_per_s: f64,
+    /// Slowest and fastest repeat, agent-steps/s.
+    agent_steps_per_s_range: (f64, f64),
+    /// Median agent-steps/s divided by the stepping threads.
     agent_steps_per_s_per_thread: f64,
-    episodes: usize,
 }
 
 /// Runs `evagen bench env`.
 pub fn run_env(args: &BenchEnvArgs) -> anyhow::Result<()> {
     anyhow::ensure!(
-        args.envs > 0 && args.steps > 0 && args.threads > 0,
-        "--envs, --steps and --threads must be positive"
+        args.envs > 0 && args.steps > 0 && args.threads > 0 && args.repeat > 0,
+        "--envs, --steps, --repeat and --threads must be positive"
     );
-    let envs = (0..args.envs).map(|_| make_env(&args.name)).collect::<Result<Vec<_>, _>>()?;
+    if args.markdown {
+        println!(
+            "| env | agents | envs | threads | agent-steps/s (median of {}) | range | env-steps/s |",
+            args.repeat
+        );
+        println!("|---|---|---|---|---|---|---|");
+    }
+    for name in &args.names {
+        let r = bench_one(name, args)?;
+        if args.json {
+            println!("{}", serde_json::to_string(&r)?);
+        } else if args.markdown {
+            let (lo, hi) = r.agent_steps_per_s_range;
+            println!(
+                "| {} | {} | {} | {} | {:.2} M | {:.2}–{:.2} M | {:.2} M |",
+                r.env,
+                r.agents,
+                r.envs,
+                r.threads,
+                r.agent_steps_per_s / 1e6,
+                lo / 1e6,
+                hi / 1e6,
+                r.env_steps_per_s / 1e6
+            );
+        } else {
+            println!(
+                "{}: {} envs x {} steps x {} repeat(s), {} thread(s): {:.2} M agent-steps/s ({:.2} M per thread), {:.2} M env-steps/s",
+                r.env,
+                r.envs,
+                r.steps,
+                r.repeats,
+                r.threads,
+                r.agent_steps_per_s / 1e6,
+                r.agent_steps_per_s_per_thread / 1e6,
+                r.env_steps_per_s / 1e6
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Times `args.repeat` runs of `args.steps` vectorised steps of `name`.
+fn bench_one(name: &str, args: &BenchEnvArgs) -> anyhow::Result<EnvBench> {
+    let envs = (0..args.envs).map(|_| make_env(name)).collect::<Result<Vec<_>, _>>()?;
     let mut venv = VecEnv::new(envs, args.seed, args.threads);
     let spec = venv.spec().clone();
     let mut rng = env_rng(args.seed, u64::MAX);
     let mut actions = vec![0; args.envs * spec.n_agents];
     let mut run = |venv: &mut VecEnv, steps: usize| {
-        let mut episodes = 0;
+        let start = Instant::now();
         for _ in 0..steps {
             random_legal_actions(venv.avail(), spec.n_actions, &mut rng, &mut actions);
-            episodes += venv.step(&actions).len();
+            venv.step(&actions);
         }
-        episodes
+        start.elapsed().as_secs_f64()
     };
     run(&mut venv, args.steps / 10);
-    let start = Instant::now();
-    let episodes = run(&mut venv, args.steps);
-    let seconds = start.elapsed().as_secs_f64();
-    let env_steps = (args.steps * args.envs) as f64;
-    let result = EnvBench {
-        env: &args.name,
+    let agent_steps = (args.steps * args.envs * spec.n_agents) as f64;
+    let mut rates: Vec<f64> = (0..args.repeat).map(|_| agent_steps / run(&mut venv, args.steps)).collect();
+    rates.sort_by(f64::total_cmp);
+    let median = rates[rates.len() / 2];
+    Ok(EnvBench {
+        env: name.to_string(),
+        agents: spec.n_agents,
         envs: args.envs,
         threads: args.threads,
         steps: args.steps,
-        seconds,
-        env_steps_per_s: env_steps / seconds,
-        agent_steps_per_s: env_steps * spec.n_agents as f64 / seconds,
-        agent_steps_per_s_per_thread: env_steps * spec.n_agents as f64 / seconds / args.threads as f64,
-        episodes,
-    };
-    if args.json {
-        println!("{}", serde_json::to_string(&result)?);
-    } else {
-        println!(
-            "{}: {} envs x {} steps, {} thread(s): {:.2} M env-steps/s, {:.2} M agent-steps/s ({:.2} M per thread), {} episodes in {:.3} s",
-            result.env,
-            result.envs,
-            result.steps,
-            result.threads,
-            result.env_steps_per_s / 1e6,
-            result.agent_steps_per_s / 1e6,
-            result.agent_steps_per_s_per_thread / 1e6,
-            result.episodes,
-            result.seconds
-        );
-    }
-    Ok(())
+        repeats: args.repeat,
+        agent_steps_per_s: median,
+        env_steps_per_s: median / spec.n_agents as f64,
+        agent_steps_per_s_range: (rates[0], rates[rates.len() - 1]),
+        agent_steps_per_s_per_thread: median / args.threads as f64,
+    })
 }

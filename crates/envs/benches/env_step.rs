@@ -1,5 +1,6 @@
-//! Criterion benchmark: one vectorised step of 64 envs of each GridWorld task's TCB preset
-//! under random legal actions; throughput in agent-steps.
+//! Criterion benchmark: one vectorised step of 64 envs under random legal actions (auto-resets
+//! included), for each GridWorld task's TCB preset and for the clean and fully stressed combat
+//! presets; throughput in agent-steps.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use evagen_envs::env::random_legal_actions;
@@ -7,9 +8,9 @@ use evagen_envs::{VecEnv, env_rng, make_env};
 
 const ENVS: usize = 64;
 
-fn env_step(c: &mut Criterion) {
-    let mut group = c.benchmark_group("vec_env_step_64");
-    for name in ["pass/TCB", "secretroom/TCB", "multiroom/TCB"] {
+fn bench_presets(c: &mut Criterion, group_name: &str, names: &[&str]) {
+    let mut group = c.benchmark_group(group_name);
+    for &name in names {
         let envs = (0..ENVS).map(|_| make_env(name).unwrap()).collect();
         let mut venv = VecEnv::new(envs, 0, 1);
         let spec = venv.spec().clone();
@@ -26,5 +27,14 @@ fn env_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, env_step);
+fn gridworld(c: &mut Criterion) {
+    bench_presets(c, "gridworld_step_64", &["pass/TCB", "secretroom/TCB", "multiroom/TCB"]);
+}
+
+fn combat(c: &mut Criterion) {
+    let names = ["2m_vs_1z/CBC", "2m_vs_1z/FULL", "3m/CBC", "3m/FULL", "8m/CBC", "8m/FULL"];
+    bench_presets(c, "combat_step_64", &names);
+}
+
+criterion_group!(benches, gridworld, combat);
 criterion_main!(benches);
