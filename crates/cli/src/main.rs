@@ -3,6 +3,7 @@
 mod bench;
 mod envs;
 mod render;
+mod report;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +25,8 @@ enum Command {
     Bench(BenchCommand),
     /// Render one episode of an environment as an animated GIF.
     Render(render::RenderArgs),
+    /// Markdown table over finished runs: every seed, mean ± std, AUC, steps to a success rate.
+    Report(report::ReportArgs),
     /// Train an algorithm on an environment (or resume a run).
     Train(train::TrainArgs),
     /// Greedy evaluation of a run's newest checkpoint.
@@ -54,6 +57,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Envs(args) => envs::run(&args),
         Command::Bench(BenchCommand::Env(args)) => bench::run_env(&args),
         Command::Render(args) => render::run(&args),
+        Command::Report(args) => report::run(&args),
         Command::Train(args) => train::run_train(&args),
         Command::Eval(args) => train::run_eval(&args),
         Command::Bench(BenchCommand::Train(args)) => train::run_bench_train(&args),

@@ -1,0 +1,187 @@
+//! `evagen report`: tables over finished runs, every seed listed, with mean ± std and AUC.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+
+/// Arguments of `evagen report`.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// Directories searched (recursively) for run directories (those holding `summary.json`).
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Success-rate threshold for the "steps to SR" column.
+    #[arg(long, default_value_t = 0.95)]
+    threshold: f64,
+}
+
+/// What the report needs from one run.
+struct RunRow {
+    env: String,
+    algo: String,
+    seed: u64,
+    env_steps: f64,
+    final_sr: f64,
+    final_return: f64,
+    /// Area under the greedy success curve over the run's budget, in [0, 1].
+    auc: f64,
+    /// First evaluated env step with SR ≥ threshold.
+    steps_to_threshold: Option<f64>,
+}
+
+/// Runs `evagen report`.
+pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
+    let mut summaries = Vec::new();
+    for dir in &args.dirs {
+        find_summaries(dir, &mut summaries)?;
+    }
+    if summaries.is_empty() {
+        bail!("no run directories (with summary.json) under {:?}", args.dirs);
+    }
+    let mut groups: BTreeMap<(String, String), Vec<RunRow>> = BTreeMap::new();
+    for path in summaries {
+        let row = read_run(path.parent().expect("a file has a parent"), args.threshold)?;
+        groups.entry((row.env.clone(), row.algo.clone())).or_default().push(row);
+    }
+    let pct = |v: f64| 100.0 * v;
+    println!(
+        "| env | algo | seeds | budget | final SR % (mean ± std) | final ER (mean ± std) | AUC % (mean ± std) | steps to SR ≥ {:.0}% per seed |",
+        pct(args.threshold)
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for ((env, algo), mut rows) in groups {
+        rows.sort_by_key(|r| r.seed);
+        let stat = |f: &dyn Fn(&RunRow) -> f64| mean_std(&rows.iter().map(f).collect::<Vec<_>>());
+        let (sr, sr_sd) = stat(&|r| pct(r.final_sr));
+        let (er, er_sd) = stat(&|r| r.final_return);
+        let (auc, auc_sd) = stat(&|r| pct(r.auc));
+        let per_seed: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                let steps = r.steps_to_threshold.map_or("never".to_string(), |s| format!("{:.0}k", s / 1e3));
+                format!("s{}: {steps}", r.seed)
+            })
+            .collect();
+        let budget = rows.iter().map(|r| r.env_steps).fold(0.0, f64::max);
+        println!(
+            "| {env} | {algo} | {} | {:.0}k | {sr:.1} ± {sr_sd:.1} | {er:.1} ± {er_sd:.1} | {auc:.1} ± {auc_sd:.1} | {} |",
+            rows.len(),
+            budget / 1e3,
+            per_seed.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Mean and sample standard deviation (0 for a single value).
+fn mean_std(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = if values.len() > 1 {
+        values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (mean, var.sqrt())
+}
+
+fn find_summaries(dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Result<()> {
+    let summary = dir.join("summary.json");
+    if summary.is_file() {
+        out.push(summary);
+        return Ok(());
+    }
+    let entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    let mut subdirs: Vec<PathBuf> =
+        entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
+    subdirs.sort();
+    for sub in subdirs {
+        find_summaries(&sub, out)?;
+    }
+    Ok(())
+}
+
+fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
+    let text = std::fs::read_to_string(dir.join("summary.json"))
+        .with_context(|| format!("reading {}/summary.json", dir.display()))?;
+    let s: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}/summary.json", dir.display()))?;
+    let field = |k: &str| s.get(k).with_context(|| format!("{}/summary.json has no `{k}`", dir.display()));
+    let curve = read_eval_curve(&dir.join("eval.csv"))?;
+    let env_steps = field("env_steps")?.as_f64().unwrap_or(0.0);
+    let (final_sr, final_return) = curve.last().map_or((0.0, 0.0), |&(_, sr, er)| (sr, er));
+    Ok(RunRow {
+        env: field("env")?.as_str().unwrap_or_default().to_string(),
+        algo: field("algo")?.as_str().unwrap_or_default().to_string(),
+        seed: field("seed")?.as_u64().unwrap_or_default(),
+        env_steps,
+        final_sr,
+        final_return,
+        auc: auc(&curve, env_steps),
+        steps_to_threshold: curve.iter().find(|p| p.1 >= threshold).map(|p| p.0),
+    })
+}
+
+/// `(env_steps, success_rate, return)` rows of an `eval.csv`.
+fn read_eval_curve(path: &Path) -> anyhow::Result<Vec<(f64, f64, f64)>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("{} has no column `{name}`", path.display()))
+    };
+    let (steps, sr, er) = (col("env_steps")?, col("eval/success_rate")?, col("eval/return")?);
+    lines
+        .map(|line| {
+            let cells: Vec<&str> = line.split(',').collect();
+            let num = |i: usize| -> anyhow::Result<f64> {
+                cells
+                    .get(i)
+                    .and_then(|c| c.parse().ok())
+                    .with_context(|| format!("{}: bad row `{line}`", path.display()))
+            };
+            Ok((num(steps)?, num(sr)?, num(er)?))
+        })
+        .collect()
+}
+
+/// Trapezoidal area under the success curve, normalised by the budget (the last point's SR is
+/// held to the end of the budget).
+fn auc(curve: &[(f64, f64, f64)], budget: f64) -> f64 {
+    if curve.is_empty() || budget <= 0.0 {
+        return 0.0;
+    }
+    let mut area = 0.0;
+    for w in curve.windows(2) {
+        area += (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0;
+    }
+    let last = curve[curve.len() - 1];
+    area += (budget - last.0).max(0.0) * last.1;
+    (area / budget).clamp(0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auc_of_hand_made_curves() {
+        // SR jumps from 0 to 1 between 50 and 100 of a 200 budget: area 25 + 100 → 0.625.
+        let curve = [(0.0, 0.0, 0.0), (50.0, 0.0, 0.0), (100.0, 1.0, 0.0), (200.0, 1.0, 0.0)];
+        assert!((auc(&curve, 200.0) - 0.625).abs() < 1e-12);
+        // The last point is held to the end of the budget.
+        assert!((auc(&curve[..3], 200.0) - 0.625).abs() < 1e-12);
+        assert_eq!(auc(&[], 100.0), 0.0);
+    }
+
+    #[test]
+    fn mean_and_sample_std() {
+        let (m, s) = mean_std(&[1.0, 2.0, 3.0]);
+        assert!((m - 2.0).abs() < 1e-12 && (s - 1.0).abs() < 1e-12);
+        assert_eq!(mean_std(&[5.0]), (5.0, 0.0));
+    }
+}
