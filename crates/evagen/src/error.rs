@@ -75,6 +75,14 @@ pub enum Error {
         /// The last checkpoint written before it.
         last_checkpoint: Option<PathBuf>,
     },
+    /// A tensor or slice argument of the wrong shape or out of range.
+    #[error("invalid {what}: {reason}")]
+    InvalidInput {
+        /// Which argument.
+        what: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A new run would overwrite an existing one.
     #[error("run directory {0} already exists; continue it with --resume or choose another --out")]
     RunExists(PathBuf),

@@ -165,6 +165,12 @@ impl Dense {
     fn forward(&self, x: Tensor<3>) -> Tensor<3> {
         x.matmul(self.weight.val()) + self.bias.val()
     }
+
+    /// Multiply-add FLOPs of one row through this layer: 2·in·out.
+    fn flops_per_row(&self) -> u64 {
+        let [_, input, output] = self.weight.val().dims();
+        2 * (input * output) as u64
+    }
 }
 
 /// Layer normalisation over the last dimension with a per-group affine map.
@@ -296,6 +302,25 @@ impl Net {
         Net { trunk, gru, head: Dense::new(init, groups, width, output, head_gain), groups }
     }
 
+    /// Matrix-multiply FLOPs of one input row through the network, 2·Σ(in·out) over its dense
+    /// layers (GRU gates included); biases, norms and nonlinearities are not counted.
+    pub fn matmul_flops_per_row(&self) -> u64 {
+        let gru = self.gru.as_ref().map_or(0, |g| g.input.flops_per_row() + g.hidden.flops_per_row());
+        self.trunk.layers.iter().map(Dense::flops_per_row).sum::<u64>() + gru + self.head.flops_per_row()
+    }
+
+    /// Forward pass of a feed-forward network over plain rows `x [B, F]` → `[B, out]` (with
+    /// several groups the rows are agent-major, as in [`Net::forward`]).
+    ///
+    /// # Panics
+    /// If the network has a GRU.
+    pub fn forward_rows(&self, x: Tensor<2>) -> Tensor<2> {
+        let [rows, features] = x.dims();
+        let (out, _) = self.forward(x.reshape([1, rows, features]), None);
+        let width = out.dims()[2];
+        out.reshape([rows, width])
+    }
+
     fn grouped(&self, x: Tensor<3>) -> Tensor<3> {
         let [n, rows, f] = x.dims();
         x.reshape([self.groups, n * rows / self.groups, f])
@@ -405,6 +430,25 @@ mod tests {
         let (one, _) = net.forward(x.clone().narrow(0, 1, 1).repeat_dim(0, 2), None);
         let a: Vec<f32> = out.narrow(0, 1, 1).into_data().try_into_vec().unwrap();
         let b: Vec<f32> = one.narrow(0, 1, 1).into_data().try_into_vec().unwrap();
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn flops_count_every_dense_layer_and_rows_forward_matches_the_grouped_forward() {
+        let device = Device::flex();
+        let mut rng = EnvRng::seed_from_u64(5);
+        let mut init = Init::new(&mut rng, &device);
+        let c = NetConfig { hidden: 6, layers: 2, ..NetConfig::default() };
+        let net = Net::new(&mut init, 1, 3, 4, 1.0, &c);
+        assert_eq!(net.matmul_flops_per_row(), 2 * (3 * 6 + 6 * 6 + 6 * 4));
+        let gru = Net::new(&mut init, 1, 3, 4, 1.0, &NetConfig { gru: true, ..c });
+        assert_eq!(gru.matmul_flops_per_row(), 2 * (3 * 6 + 6 * 6 + 6 * 18 + 6 * 18 + 6 * 4));
+        let x = Tensor::<2>::from_data(
+            TensorData::new((0..6).map(|v| v as f32).collect::<Vec<_>>(), [2, 3]),
+            &device,
+        );
+        let a: Vec<f32> = net.forward_rows(x.clone()).into_data().try_into_vec().unwrap();
+        let b: Vec<f32> = net.forward(x.reshape([1, 2, 3]), None).0.into_data().try_into_vec().unwrap();
         assert_eq!(a, b);
     }
 }
