@@ -52,12 +52,16 @@ pub struct LatentCritic {
 
 impl LatentCritic {
     /// φ: `state_dim` → d and V_ω: d → 1, for a validated config.
+    ///
+    /// The head never normalises its input (whatever `c.net.input_norm` says): a LayerNorm on z
+    /// would make V invariant to z → a·z + b·1, so ∇_z V, and with it g(z), would always miss
+    /// those two directions.
     pub fn new(init: &mut Init<'_>, state_dim: usize, c: &LatentConfig) -> Result<Self, Error> {
         c.validate()?;
         check(state_dim >= 1, "state_dim", state_dim, "must be at least 1")?;
         Ok(LatentCritic {
             encoder: Net::new(init, 1, state_dim, c.dim, 1.0, &c.net),
-            head: Net::new(init, 1, c.dim, 1, 1.0, &c.net),
+            head: Net::new(init, 1, c.dim, 1, 1.0, &NetConfig { input_norm: false, ..c.net.clone() }),
         })
     }
 
