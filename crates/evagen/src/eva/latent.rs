@@ -174,7 +174,10 @@ mod tests {
             Tensor::<2>::from_data(TensorData::new(vec![0.1f32, -0.2, 0.3, 1.0, 0.0, -1.0], [2, 3]), &device);
         let z = m.encode(s);
         assert_eq!(z.dims(), [2, 4]);
-        assert_eq!(m.value(z).dims(), [2]);
+        // The default config LayerNorms inputs, but not the head's: V sees the scale of z.
+        let (v, scaled) = (values(m.value(z.clone())), values(m.value(z * 2.0 + 1.0)));
+        assert_eq!(v.len(), 2);
+        assert!(v.iter().zip(&scaled).all(|(a, b)| (a - b).abs() > 1e-6), "{v:?} vs {scaled:?}");
         let bad = LatentConfig { ema_tau: 0.0, ..LatentConfig::default() };
         assert!(matches!(bad.validate(), Err(Error::InvalidValue { key, .. }) if key == "eva.ema_tau"));
         let bad = LatentConfig { dim: 0, ..LatentConfig::default() };
