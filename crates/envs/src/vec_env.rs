@@ -139,7 +139,8 @@ impl VecEnv {
             ),
             Some(pool) => {
                 use rayon::prelude::*;
-                let per = self.lanes.len().div_ceil(pool.current_num_threads() * 4).max(1);
+                // One block per thread: a block of cheap envs costs less than waking a worker.
+                let per = self.lanes.len().div_ceil(pool.current_num_threads()).max(1);
                 pool.install(|| {
                     self.lanes
                         .par_chunks_mut(per)
