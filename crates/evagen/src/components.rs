@@ -54,6 +54,18 @@ impl CriticInput for GlobalState {
     }
 }
 
+/// The global state alone (EVA-Gen: the input of φ(s), shared by every agent).
+pub struct State;
+
+impl CriticInput for State {
+    fn dim(&self, spec: &EnvSpec) -> usize {
+        spec.state_dim
+    }
+    fn write(&self, _spec: &EnvSpec, _obs: &[f32], state: &[f32], _agent: usize, out: &mut [f32]) {
+        out.copy_from_slice(state);
+    }
+}
+
 /// Turns an agent's observation into the features its actor sees.
 pub trait Perception: Send {
     /// Length of the features of one agent.

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use toml::Value;
 
 use crate::error::Error;
+use crate::eva::config::EvaConfig;
 use crate::nn::NetConfig;
 use crate::ppo::loss::ValueLoss;
 use crate::recipe::Recipe;
@@ -105,6 +106,8 @@ pub struct Config {
     pub ppo: PpoConfig,
     /// Network shape.
     pub network: NetConfig,
+    /// EVA-Gen hyperparameters (read by the `eva-gen*` recipes only).
+    pub eva: EvaConfig,
 }
 
 impl Default for Config {
@@ -123,6 +126,7 @@ impl Default for Config {
             device: "flex".into(),
             ppo: PpoConfig::default(),
             network: NetConfig::default(),
+            eva: EvaConfig::default(),
         }
     }
 }
@@ -336,6 +340,9 @@ impl Config {
                 &format!("must be at least one rollout batch, n_envs × rollout_len = {}", self.batch_steps()),
             ));
         }
+        if Recipe::by_name(&self.algo)?.eva.is_some() {
+            self.eva.validate(&self.network)?;
+        }
         let chunk = if self.network.gru { self.network.chunk_len } else { 1 };
         if self.network.gru && !self.rollout_len.is_multiple_of(chunk) {
             return Err(bad(
@@ -418,5 +425,22 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/ppo.toml");
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(Config::from_toml(&text, "configs/ppo.toml").unwrap(), Config::default());
+    }
+
+    #[test]
+    fn shipped_eva_gen_file_is_the_eva_defaults() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/eva_gen.toml");
+        let c = Config::resolve(Some(&path), &[]).unwrap();
+        assert_eq!(c, Config { algo: "eva-gen".into(), ..Config::default() });
+    }
+
+    #[test]
+    fn eva_keys_are_checked_for_eva_recipes() {
+        let m = Config::resolve(None, &["algo=eva-gen".into(), "eva.ddim_steps=0".into()]).unwrap_err();
+        assert!(m.to_string().contains("eva.ddim_steps"), "{m}");
+        let m = Config::resolve(None, &["algo=eva-gen".into(), "network.gru=true".into()]).unwrap_err();
+        assert!(m.to_string().contains("network.gru"), "{m}");
+        let m = Config::resolve(None, &["eva.bogus=1".into()]).unwrap_err();
+        assert!(m.to_string().contains("eva.bogus"), "{m}");
     }
 }

@@ -18,6 +18,8 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::envs::EnvRng;
+use crate::error::Error;
+use crate::eva::latent::{LatentConfig, LatentCritic};
 
 /// Hidden-layer nonlinearity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -361,17 +363,42 @@ impl Net {
     }
 }
 
+/// A value network: a plain [`Net`] on the critic input, or EVA-Gen's V_ω(φ(s)).
+// One critic per run, so the size of the larger variant does not matter.
+#[allow(clippy::large_enum_variant)]
+#[derive(Module, Debug)]
+pub enum Critic {
+    /// One network on the critic input (feed-forward or recurrent).
+    Plain(Net),
+    /// The latent encoder φ and the head V_ω (feed-forward).
+    Latent(LatentCritic),
+}
+
+impl Critic {
+    /// Values `[N, L·B, 1]` of agent-major inputs `[N, L·B, F]`, as [`Net::forward`].
+    pub fn forward(&self, x: Tensor<3>, rec: Option<Recurrence>) -> (Tensor<3>, Option<Tensor<3>>) {
+        match self {
+            Critic::Plain(net) => net.forward(x, rec),
+            Critic::Latent(c) => {
+                let [n, rows, f] = x.dims();
+                (c.value(c.encode(x.reshape([n * rows, f]))).reshape([n, rows, 1]), None)
+            }
+        }
+    }
+}
+
 /// The actor (logits over actions) and the critic (one value) trained together.
 #[derive(Module, Debug)]
 pub struct ActorCritic {
     /// Policy network.
     pub actor: Net,
-    /// Value network (always shared across agents; its input carries the agent id).
-    pub critic: Net,
+    /// Value network (always shared across agents; a plain critic's input carries the agent id).
+    pub critic: Critic,
 }
 
 impl ActorCritic {
-    /// Builds both networks; the actor has `n_agents` groups unless `c.shared_actor`.
+    /// Builds both networks; the actor has `n_agents` groups unless `c.shared_actor`. With
+    /// `latent` the critic is a [`LatentCritic`] on the `critic_in`-wide state.
     pub fn new(
         init: &mut Init<'_>,
         n_agents: usize,
@@ -379,12 +406,15 @@ impl ActorCritic {
         critic_in: usize,
         n_actions: usize,
         c: &NetConfig,
-    ) -> Self {
+        latent: Option<&LatentConfig>,
+    ) -> Result<Self, Error> {
         let actor_groups = if c.shared_actor { 1 } else { n_agents };
-        ActorCritic {
-            actor: Net::new(init, actor_groups, actor_in, n_actions, 0.01, c),
-            critic: Net::new(init, 1, critic_in, 1, 1.0, c),
-        }
+        let actor = Net::new(init, actor_groups, actor_in, n_actions, 0.01, c);
+        let critic = match latent {
+            Some(l) => Critic::Latent(LatentCritic::new(init, critic_in, l)?),
+            None => Critic::Plain(Net::new(init, 1, critic_in, 1, 1.0, c)),
+        };
+        Ok(ActorCritic { actor, critic })
     }
 }
 

@@ -1,11 +1,17 @@
 //! Algorithms as recipes: one choice per component slot ([`crate::components`]).
 //!
 //! [`RECIPES`] is the single table of every algorithm. Later algorithms (MACE, CMiMC,
-//! ExplabOff, EVA-Gen and its ablations) add a variant to a slot's kind enum, its
-//! implementation in `components`, and a row here.
+//! ExplabOff) add a variant to a slot's kind enum, its implementation in `components`, and a
+//! row here.
+//!
+//! EVA-Gen's perception, messages and sample weights are batched over every agent of every env
+//! (one DDIM call per denoising step for the whole vector env), so they do not fit the
+//! per-agent slots: an EVA-Gen row keeps those slots at "none" and names its three switchable
+//! components in the `eva` column ([`EvaKinds`], run by [`crate::eva::learner::EvaGen`]); each
+//! ablation swaps exactly one of them (method.md, "Ablations").
 
 use crate::components::{
-    Components, GlobalState, Identity, LocalObs, NoAuxLoss, NoBonus, NoMessages, Uniform,
+    Components, GlobalState, Identity, LocalObs, NoAuxLoss, NoBonus, NoMessages, State, Uniform,
 };
 use crate::error::Error;
 
@@ -16,6 +22,8 @@ pub enum CriticKind {
     LocalObs,
     /// Global state + agent id (MAPPO).
     GlobalState,
+    /// V_ω(φ(s)) on the global state through the latent z (EVA-Gen).
+    Latent,
 }
 
 /// Perception choices.
@@ -53,6 +61,50 @@ pub enum WeightingKind {
     Uniform,
 }
 
+/// How EVA-Gen weighs samples for diffusion training and PPO minibatches (Backward Flow).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SamplingKind {
+    /// w(z) = clip(g / mean g, w_min, w_max)^α (Eq. 12).
+    ValueWeighted,
+    /// w ≡ 1 (w/o BF).
+    Uniform,
+}
+
+/// EVA-Gen's messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CibKind {
+    /// Gaussian VIB messages, −log p(y|u) + β KL (Eqs. 16–19).
+    Bottleneck,
+    /// The encoder's mean with the same bits, no sampling noise and β = 0 (w/o CIB).
+    Deterministic,
+}
+
+/// EVA-Gen's PPO sample weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RectifyKind {
+    /// ρ = clip(1/w, ρ_min, ρ_max)(1 − tanh(λσ̄)), mean 1 (Eq. 22).
+    RiskSensitive,
+    /// ρ ≡ 1 (w/o RSR).
+    None,
+}
+
+/// The three components the EVA-Gen ablations switch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EvaKinds {
+    /// Backward Flow's sampling weights.
+    pub sampling: SamplingKind,
+    /// The messenger.
+    pub messages: CibKind,
+    /// Risk-sensitive rectification.
+    pub rectify: RectifyKind,
+}
+
+const EVA: EvaKinds = EvaKinds {
+    sampling: SamplingKind::ValueWeighted,
+    messages: CibKind::Bottleneck,
+    rectify: RectifyKind::RiskSensitive,
+};
+
 /// One algorithm: a name and a choice for every slot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Recipe {
@@ -70,6 +122,8 @@ pub struct Recipe {
     pub aux: AuxKind,
     /// Sample weighting.
     pub weighting: WeightingKind,
+    /// EVA-Gen's components (`None`: not EVA-Gen).
+    pub eva: Option<EvaKinds>,
 }
 
 use AuxKind as A;
@@ -82,9 +136,13 @@ use WeightingKind as W;
 /// Every algorithm, one row each.
 #[rustfmt::skip]
 pub const RECIPES: &[Recipe] = &[
-    //        name             critic            perception    messenger  bonus    aux      weighting
-    Recipe { name: "ippo",  critic: C::LocalObs,    perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform },
-    Recipe { name: "mappo", critic: C::GlobalState, perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform },
+    //        name                      critic            perception               messenger           bonus           aux           weighting              eva
+    Recipe { name: "ippo",           critic: C::LocalObs,    perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: None },
+    Recipe { name: "mappo",          critic: C::GlobalState, perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: None },
+    Recipe { name: "eva-gen",        critic: C::Latent,      perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: Some(EVA) },
+    Recipe { name: "eva-gen-wo-bf",  critic: C::Latent,      perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: Some(EvaKinds { sampling: SamplingKind::Uniform, ..EVA }) },
+    Recipe { name: "eva-gen-wo-cib", critic: C::Latent,      perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: Some(EvaKinds { messages: CibKind::Deterministic, ..EVA }) },
+    Recipe { name: "eva-gen-wo-rsr", critic: C::Latent,      perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: Some(EvaKinds { rectify: RectifyKind::None, ..EVA }) },
 ];
 
 impl Recipe {
@@ -116,6 +174,7 @@ impl Recipe {
             critic: match self.critic {
                 C::LocalObs => Box::new(LocalObs),
                 C::GlobalState => Box::new(GlobalState),
+                C::Latent => Box::new(State),
             },
             perception: match self.perception {
                 P::Identity => Box::new(Identity),
@@ -145,6 +204,13 @@ mod tests {
         assert_eq!(Recipe::ippo().name, "ippo");
         assert_eq!(Recipe::mappo().critic, CriticKind::GlobalState);
         assert_eq!(Recipe::by_name("mappo").unwrap(), Recipe::mappo());
+        let full = Recipe::by_name("eva-gen").unwrap().eva.unwrap();
+        for (name, differs) in [("eva-gen-wo-bf", 0), ("eva-gen-wo-cib", 1), ("eva-gen-wo-rsr", 2)] {
+            let a = Recipe::by_name(name).unwrap().eva.unwrap();
+            let same = [a.sampling == full.sampling, a.messages == full.messages, a.rectify == full.rectify];
+            assert_eq!(same.iter().filter(|&&s| !s).count(), 1, "{name} swaps one component");
+            assert!(!same[differs], "{name}");
+        }
         let msg = Recipe::by_name("mapo").unwrap_err().to_string();
         assert!(msg.contains("`mapo`") && msg.contains("mappo"), "{msg}");
     }

@@ -202,8 +202,21 @@ fn train_header(metrics: &[&str]) -> Vec<String> {
         ["loss/policy", "loss/value", "loss/entropy", "loss/approx_kl", "loss/clip_frac", "loss/grad_norm"]
             .map(String::from),
     );
+    h.extend(EVA_COLUMNS.map(String::from));
     h
 }
+
+/// EVA-Gen's per-iteration means (empty for other algorithms).
+const EVA_COLUMNS: [&str; 8] = [
+    "eva/g",
+    "eva/w",
+    "eva/rho",
+    "eva/sigma",
+    "eva/kl",
+    "eva/diffusion_loss",
+    "eva/belief_error",
+    "eva/belief_error_top10",
+];
 
 fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
     let t = s.train.as_ref();
@@ -218,6 +231,9 @@ fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
     row.extend((0..n_metrics).map(|k| opt(t.map(|t| t.metrics[k].1))));
     let l = &s.losses;
     row.extend([l.policy, l.value, l.entropy, l.approx_kl, l.clip_frac, l.grad_norm].map(|v| v.to_string()));
+    let eva =
+        s.eva.map(|e| [e.g, e.w, e.rho, e.sigma, e.kl, e.diffusion_loss, e.belief_error, e.belief_error_top]);
+    row.extend((0..EVA_COLUMNS.len()).map(|k| opt(eva.map(|e| e[k]))));
     row
 }
 

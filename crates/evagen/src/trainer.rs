@@ -25,7 +25,9 @@ use crate::envs::{
     EnvError, EnvRng, EnvSpec, EpisodeMetrics, FinishedEpisode, MultiAgentEnv, VecEnv, derive_seed, make_env,
 };
 use crate::error::Error;
-use crate::nn::{ActorCritic, Init, Net, Recurrence};
+use crate::eva::learner::{EvaGen, EvaStats};
+use crate::eva::weighted::WeightedSampler;
+use crate::nn::{ActorCritic, Critic, Init, Recurrence};
 use crate::ppo::dist::{greedy, masked_log_probs, masked_log_softmax, sample};
 use crate::ppo::loss::{LossCoefs, LossInput, ppo_loss};
 use crate::ppo::{Dims, MiniBatch, Rollout, ValueNorm, clip_global_norm};
@@ -44,6 +46,7 @@ const INIT_STREAM: u64 = 1;
 const TRAIN_STREAM: u64 = 2;
 const ENV_STREAM: u64 = 3;
 const EVAL_STREAM: u64 = 4;
+const EVA_STREAM: u64 = 5;
 
 /// The tensor device called `name` (`flex`; `cuda` and `wgpu` with those cargo features).
 pub fn device(name: &str) -> Result<Device, Error> {
@@ -144,6 +147,8 @@ pub struct IterStats {
     pub rollout_s: f64,
     /// Seconds spent in the update.
     pub update_s: f64,
+    /// EVA-Gen's means (EVA-Gen recipes only).
+    pub eva: Option<EvaStats>,
 }
 
 /// The checkpoint header.
@@ -176,6 +181,8 @@ pub struct Trainer {
     train_device: Device,
     model: ActorCritic,
     optim: ModuleOptimizer,
+    /// EVA-Gen's learner (EVA-Gen recipes only).
+    eva: Option<EvaGen>,
     value_norm: Option<ValueNorm>,
     rng: EnvRng,
     venv: VecEnv,
@@ -257,7 +264,7 @@ fn transpose(src: &[f32], outer: usize, inner: usize, f: usize) -> Vec<f32> {
 /// One inference pass of `net` over agent-major rows `[N × rows × F]`, with GRU state
 /// `[N × rows × H]` if the net is recurrent. Returns outputs `[N × rows × out]` and the new state.
 fn infer(
-    net: &Net,
+    forward: impl Fn(Tensor<3>, Option<Recurrence>) -> (Tensor<3>, Option<Tensor<3>>),
     device: &Device,
     x: Vec<f32>,
     n: usize,
@@ -274,7 +281,7 @@ fn infer(
             len: 1,
         }
     });
-    let (out, h) = net.forward(x, rec);
+    let (out, h) = forward(x, rec);
     let read = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32 output");
     (read(out), h.map(read))
 }
@@ -303,18 +310,41 @@ impl Trainer {
         let train_device = device.clone().autodiff();
         let probe = factory()?;
         let (spec, metric_names) = (probe.spec().clone(), probe.metric_names());
-        let (_, _, actor_in) = actor_dims(&components, &spec);
         let critic_in = components.critic.dim(&spec);
         let c = &config.network;
         let mut init_rng = EnvRng::seed_from_u64(derive_seed(config.seed, INIT_STREAM));
+        let latent = recipe.eva.map(|_| config.eva.latent(c));
+        let actor_in = match recipe.eva {
+            Some(_) => config.eva.actor_dim(&spec),
+            None => actor_dims(&components, &spec).2,
+        };
+        let mut init = Init::new(&mut init_rng, &train_device);
         let model = ActorCritic::new(
-            &mut Init::new(&mut init_rng, &train_device),
+            &mut init,
             spec.n_agents,
             actor_in,
             critic_in,
             spec.n_actions,
             c,
-        );
+            latent.as_ref(),
+        )?;
+        let samples = config.rollout_len * config.n_envs * spec.n_agents;
+        let eva = match (recipe.eva, &model.critic) {
+            (Some(kinds), Critic::Latent(lc)) => Some(EvaGen::new(
+                &mut init,
+                &spec,
+                &config.eva,
+                c,
+                kinds,
+                &lc.encoder,
+                samples,
+                derive_seed(config.seed, EVA_STREAM),
+                &device,
+                &train_device,
+            )?),
+            _ => None,
+        };
+
         let optim = AdamConfig::new().with_epsilon(config.ppo.adam_eps as f32).init();
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims {
@@ -352,6 +382,7 @@ impl Trainer {
             train_device,
             model,
             optim,
+            eva,
             venv,
         })
     }
@@ -382,6 +413,10 @@ impl Trainer {
     pub fn iteration(&self) -> u64 {
         self.iteration
     }
+    /// The per-sample weights of the last rollout's PPO loss (EVA-Gen: ρ; otherwise ones).
+    pub fn sample_weights(&self) -> &[f32] {
+        &self.rollout.weights
+    }
 
     /// Starts fresh episodes in every training env, seeded from the env-step count.
     pub fn reseed_envs(&mut self) -> Result<(), Error> {
@@ -400,8 +435,15 @@ impl Trainer {
         let p = &self.config.ppo;
         self.rollout.compute_advantages(p.gamma as f32, p.gae_lambda as f32);
         self.components.weighting.weigh(&mut self.rollout);
+        let (sampling, eva) = match (&mut self.eva, &self.model.critic) {
+            (Some(learner), Critic::Latent(critic)) => {
+                let (w, stats) = learner.learn(&critic.valid(), &mut self.rollout)?;
+                (Some(w), Some(stats))
+            }
+            _ => (None, None),
+        };
         let t1 = Instant::now();
-        let losses = self.update()?;
+        let losses = self.update(sampling.as_deref())?;
         self.iteration += 1;
         Ok(IterStats {
             env_steps: self.env_steps,
@@ -410,14 +452,15 @@ impl Trainer {
             losses,
             rollout_s: (t1 - t0).as_secs_f64(),
             update_s: t1.elapsed().as_secs_f64(),
+            eva,
         })
     }
 
     /// Values (de-normalised) of the critic inputs `[E × N × Fc]` under GRU state `h`.
-    fn values(&self, net: &Net, critic_in: &[f32], h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
+    fn values(&self, net: &Critic, critic_in: &[f32], h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
         let d = self.rollout.dims;
         let x = transpose(critic_in, d.envs, d.agents, d.critic_in);
-        let (v, h) = infer(net, &self.device, x, d.agents, d.critic_in, h);
+        let (v, h) = infer(|x, r| net.forward(x, r), &self.device, x, d.agents, d.critic_in, h);
         let v = transpose(&v, d.agents, d.envs, 1);
         let v = match &self.value_norm {
             Some(vn) => v.into_iter().map(|x| vn.denormalize(x)).collect(),
@@ -438,13 +481,19 @@ impl Trainer {
         for t in 0..d.steps {
             let s = t * per_step;
             let r = &mut self.rollout;
-            write_actor_inputs(
-                &mut self.components,
-                &self.spec,
-                self.venv.obs(),
-                &mut self.scratch,
-                &mut r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in],
-            );
+            let actor_in = &mut r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in];
+            match &mut self.eva {
+                Some(eva) => {
+                    eva.perceive(self.venv.obs(), self.venv.state(), actor_in, Some(s), &mut self.rng)
+                }
+                None => write_actor_inputs(
+                    &mut self.components,
+                    &self.spec,
+                    self.venv.obs(),
+                    &mut self.scratch,
+                    actor_in,
+                ),
+            }
             write_critic_inputs(
                 &self.components,
                 &self.spec,
@@ -463,8 +512,14 @@ impl Trainer {
             }
             let x =
                 transpose(&r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in], e_count, n, d.actor_in);
-            let (logits, actor_h) =
-                infer(&model.actor, &self.device, x, n, d.actor_in, recurrent.then_some(&self.actor_h[..]));
+            let (logits, actor_h) = infer(
+                |x, r| model.actor.forward(x, r),
+                &self.device,
+                x,
+                n,
+                d.actor_in,
+                recurrent.then_some(&self.actor_h[..]),
+            );
             let critic_in = &self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in];
             let (values, critic_h) =
                 self.values(&model.critic, critic_in, recurrent.then_some(&self.critic_h[..]));
@@ -561,8 +616,10 @@ impl Trainer {
         terms
     }
 
-    /// PPO epochs over the current rollout.
-    fn update(&mut self) -> Result<LossStats, Error> {
+    /// PPO epochs over the current rollout: each epoch a shuffle of the rollout's units, or,
+    /// with per-sample `sampling` weights (EVA-Gen's D_val), as many units drawn with
+    /// replacement ∝ the weight of their first sample.
+    fn update(&mut self, sampling: Option<&[f32]>) -> Result<LossStats, Error> {
         let p = self.config.ppo.clone();
         if let Some(vn) = &mut self.value_norm {
             vn.update(&self.rollout.returns);
@@ -578,11 +635,23 @@ impl Trainer {
         let mut units: Vec<(usize, usize)> =
             (0..d.steps / len).flat_map(|c| (0..d.envs).map(move |e| (c, e))).collect();
         let per_batch = units.len().div_ceil(p.minibatches);
+        let drawn = sampling.map(|w| {
+            let unit_w: Vec<f32> = units.iter().map(|&(c, e)| w[self.rollout.index(c * len, e, 0)]).collect();
+            WeightedSampler::new(&unit_w)
+        });
         let mut sum = [0.0f64; 6];
         let mut count = 0;
         for _ in 0..p.epochs {
-            units.shuffle(&mut self.rng);
-            for chunk in units.chunks(per_batch) {
+            let order: Vec<(usize, usize)> = match &drawn {
+                Some(sampler) => {
+                    sampler.sample_n(units.len(), &mut self.rng).into_iter().map(|k| units[k]).collect()
+                }
+                None => {
+                    units.shuffle(&mut self.rng);
+                    units.clone()
+                }
+            };
+            for chunk in order.chunks(per_batch) {
                 let mb =
                     MiniBatch::gather(&self.rollout, chunk, len, &old_values, &targets, &self.train_device);
                 let terms = self.loss(&mb);
@@ -621,6 +690,9 @@ impl Trainer {
                     });
                 }
                 self.model = self.optim.step(p.lr, self.model.clone(), grads);
+                if let (Some(eva), Critic::Latent(critic)) = (&mut self.eva, &self.model.critic) {
+                    eva.track(&critic.encoder)?;
+                }
                 for (acc, v) in sum.iter_mut().zip(scalars[1..].iter().chain([&grad_norm])) {
                     *acc += f64::from(*v);
                 }
@@ -645,19 +717,35 @@ impl Trainer {
         let envs = (0..episodes).map(|_| (self.factory)()).collect::<Result<Vec<_>, _>>()?;
         let mut venv = VecEnv::new(envs, derive_seed(self.config.seed, EVAL_STREAM), 1);
         let (n, a) = (self.spec.n_agents, self.spec.n_actions);
-        let (_, _, width) = actor_dims(&self.components, &self.spec);
+        let width = self.rollout.dims.actor_in;
         let hidden = self.rollout.dims.hidden;
         let mut h = vec![0.0; n * episodes * hidden];
         let mut inputs = vec![0.0; episodes * n * width];
         let mut actions = vec![0; episodes * n];
         let mut log_probs = vec![0.0; a];
         let mut results: Vec<Option<EpisodeMetrics>> = vec![None; episodes];
+        let mut noise = EnvRng::seed_from_u64(derive_seed(self.config.seed, EVAL_STREAM));
         let mut done = vec![false; episodes];
         while results.iter().any(Option::is_none) {
-            write_actor_inputs(&mut self.components, &self.spec, venv.obs(), &mut self.scratch, &mut inputs);
+            match &mut self.eva {
+                Some(eva) => eva.perceive(venv.obs(), venv.state(), &mut inputs, None, &mut noise),
+                None => write_actor_inputs(
+                    &mut self.components,
+                    &self.spec,
+                    venv.obs(),
+                    &mut self.scratch,
+                    &mut inputs,
+                ),
+            }
             let x = transpose(&inputs, episodes, n, width);
-            let (logits, h_next) =
-                infer(&model.actor, &self.device, x, n, width, (hidden > 0).then_some(&h[..]));
+            let (logits, h_next) = infer(
+                |x, r| model.actor.forward(x, r),
+                &self.device,
+                x,
+                n,
+                width,
+                (hidden > 0).then_some(&h[..]),
+            );
             for e in 0..episodes {
                 for i in 0..n {
                     let row = (i * episodes + e) * a;
@@ -721,6 +809,12 @@ impl Trainer {
                 "it was written by a run with a different config:\n--- checkpoint\n{}--- run\n{}",
                 saved.to_toml(),
                 config.to_toml()
+            )));
+        }
+        if Recipe::by_name(&config.algo)?.eva.is_some() {
+            return Err(bad(format!(
+                "`{}` runs cannot be resumed: a checkpoint holds the PPO model (latent critic included), its optimizer and the RNG, but not EVA-Gen's denoiser, messenger, EMA target encoder, their optimizers or the diffusion replay; start the run afresh",
+                config.algo
             )));
         }
         let mut t = Self::build(config.clone(), factory, header.env_steps)?;

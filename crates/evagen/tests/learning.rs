@@ -1,4 +1,4 @@
-//! Learning tests that can fail: MAPPO and IPPO must solve the 2-agent corridor
+//! Learning tests that can fail: MAPPO, IPPO and EVA-Gen must solve the 2-agent corridor
 //! (tests/common) to ≥ 90% greedy success within a small budget, for 3 seeds each.
 
 mod common;
@@ -51,4 +51,9 @@ fn ippo_solves_the_corridor() {
 #[test]
 fn recurrent_mappo_solves_the_corridor() {
     check("mappo", &["network.gru=true", "network.chunk_len=10"]);
+}
+
+#[test]
+fn eva_gen_solves_the_corridor() {
+    check("eva-gen", &["eva.latent_dim=16", "eva.aux_batch=128"]);
 }

@@ -4,11 +4,14 @@
 //! sampling ([`weighted`]), the message channel ([`channel`]) and risk-sensitive rectification
 //! weights ([`rectification`]). On burn: the latent state encoder, critic head and its EMA copy
 //! ([`latent`]), value sensitivity by autodiff ([`sensitivity`]), the conditional denoiser and
-//! its DDIM sampler ([`denoiser`]) and the Gaussian VIB messages ([`vib`]).
+//! its DDIM sampler ([`denoiser`]) and the Gaussian VIB messages ([`vib`]). Wired together: the
+//! `[eva]` config table ([`config`]) and the learner beside the PPO core ([`learner`]).
 
 pub mod channel;
+pub mod config;
 pub mod denoiser;
 pub mod latent;
+pub mod learner;
 pub mod rectification;
 pub mod schedule;
 pub mod sensitivity;

@@ -40,7 +40,7 @@ pub struct LossInput {
     pub old_log_probs: Tensor<1>,
     /// Advantages, `[B]`.
     pub advantages: Tensor<1>,
-    /// Per-sample weights of the surrogate (uniform: all ones), `[B]`.
+    /// Per-sample weights of the surrogate and of the value loss (uniform: all ones), `[B]`.
     pub weights: Tensor<1>,
     /// Current value predictions (normalised), `[B]`.
     pub values: Tensor<1>,
@@ -56,7 +56,7 @@ pub struct LossTerms {
     pub total: Tensor<1>,
     /// −mean(w · min(ρA, clip(ρ, 1±ε)·A)).
     pub policy: Tensor<1>,
-    /// Mean (clipped) value loss.
+    /// Mean (clipped) value loss, each sample's term times its weight.
     pub value: Tensor<1>,
     /// Mean policy entropy.
     pub entropy: Tensor<1>,
@@ -85,7 +85,7 @@ pub fn ppo_loss(x: LossInput, c: &LossCoefs) -> LossTerms {
     let ratio = log_ratio.clone().exp();
     let surr1 = ratio.clone() * x.advantages.clone();
     let surr2 = ratio.clone().clamp(1.0 - c.clip, 1.0 + c.clip) * x.advantages;
-    let policy = -(surr1.min_pair(surr2) * x.weights).mean();
+    let policy = -(surr1.min_pair(surr2) * x.weights.clone()).mean();
 
     let entropy = -(x.log_probs.clone().exp() * x.log_probs).sum_dim(1).mean();
 
@@ -96,8 +96,8 @@ pub fn ppo_loss(x: LossInput, c: &LossCoefs) -> LossTerms {
             unclipped.max_pair(value_error_loss(clipped - x.targets, c))
         }
         None => unclipped,
-    }
-    .mean();
+    };
+    let value = (value * x.weights.clone()).mean();
 
     let total = policy.clone() + value.clone() * c.value_coef - entropy.clone() * c.entropy_coef;
     let approx_kl = (-log_ratio.detach()).mean();

@@ -1,0 +1,432 @@
+//! EVA-Gen's learner beside the PPO core: per-step perception (CIB messages over the channel,
+//! then a batched DDIM belief for every agent of every env), and per-rollout learning (value
+//! sensitivity g → sampling weights w, rectification ρ, the diffusion replay and the denoiser
+//! and messenger updates). The recipe's [`EvaKinds`] switch the three ablations.
+
+use std::collections::VecDeque;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::{Rng, SeedableRng};
+use rand_distr::StandardNormal;
+
+use super::channel::{Channel, quantise};
+use super::config::{CibTarget, EvaConfig};
+use super::denoiser::{DdimSampler, Denoiser, draw_steps_and_noise, noise_prediction_loss};
+use super::latent::{Ema, LatentCritic};
+use super::rectification::{Rectification, belief_spread};
+use super::vib::Vib;
+use super::weighted::{WeightedSampler, sensitivity_weights};
+use crate::components::write_one_hot;
+use crate::envs::{EnvRng, EnvSpec};
+use crate::error::Error;
+use crate::nn::{Init, Net, NetConfig};
+use crate::ppo::Rollout;
+use crate::recipe::{CibKind, EvaKinds, RectifyKind, SamplingKind};
+
+/// Per-iteration means of EVA-Gen's quantities (one `train.csv` column each).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EvaStats {
+    /// Value sensitivity g(z) = ‖∇z V‖.
+    pub g: f32,
+    /// Sampling weight w(z).
+    pub w: f32,
+    /// Rectification weight ρ.
+    pub rho: f32,
+    /// Belief spread σ̄ (mean over agents of tr Cov of the M samples).
+    pub sigma: f32,
+    /// KL(q_ψ(u|o) ‖ N(0, I)) of the messages, nats (the bit-rate proxy).
+    pub kl: f32,
+    /// Noise-prediction loss of the denoiser.
+    pub diffusion_loss: f32,
+    /// Belief error ‖ẑ − z‖ against the EMA target latent, over all samples.
+    pub belief_error: f32,
+    /// Belief error on the samples whose g is in the top 10%.
+    pub belief_error_top: f32,
+}
+
+/// One rollout in the diffusion replay: target latents `[S × d]`, conditions `[S × c]` and
+/// sampling weights `[S]`.
+struct Replayed {
+    z: Vec<f32>,
+    cond: Vec<f32>,
+    w: Vec<f32>,
+}
+
+/// What perception recorded for each sample of the current rollout.
+struct Record {
+    z: Vec<f32>,
+    cond: Vec<f32>,
+    belief: Vec<f32>,
+    sigma: Vec<f32>,
+}
+
+/// Host `f32` values of a tensor.
+fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_into_vec().expect("f32 tensor")
+}
+
+/// EVA-Gen's denoiser, messenger, target encoder, replay and random stream.
+pub struct EvaGen {
+    c: EvaConfig,
+    kinds: EvaKinds,
+    n: usize,
+    obs_dim: usize,
+    device: Device,
+    train_device: Device,
+    denoiser: Denoiser,
+    denoiser_optim: ModuleOptimizer,
+    vib: Vib,
+    vib_optim: ModuleOptimizer,
+    target: Ema<Net>,
+    sampler: DdimSampler,
+    channel: Channel,
+    rectification: Rectification,
+    rng: EnvRng,
+    replay: VecDeque<Replayed>,
+    record: Record,
+}
+
+impl EvaGen {
+    /// The learner of a run with `samples` per rollout; `encoder` is the critic's online φ
+    /// (its EMA copy starts equal to it). Fails on a config over the bit budget.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        init: &mut Init<'_>,
+        spec: &EnvSpec,
+        c: &EvaConfig,
+        network: &NetConfig,
+        kinds: EvaKinds,
+        encoder: &Net,
+        samples: usize,
+        seed: u64,
+        device: &Device,
+        train_device: &Device,
+    ) -> Result<Self, Error> {
+        c.validate(network)?;
+        c.check_budget(spec.n_agents)?;
+        let cond_dim = spec.obs_dim + Channel::context_dim(c.msg_dim);
+        let beta = match kinds.messages {
+            CibKind::Bottleneck => c.beta,
+            CibKind::Deterministic => 0.0,
+        };
+        let d = c.latent_dim;
+        Ok(EvaGen {
+            denoiser: Denoiser::new(init, d, cond_dim, &c.diffusion())?,
+            denoiser_optim: AdamConfig::new().init(),
+            vib: Vib::new(init, spec.obs_dim, 1, &c.vib(network, beta))?,
+            vib_optim: AdamConfig::new().init(),
+            target: Ema::new(encoder, c.ema_tau)?,
+            sampler: DdimSampler::new(&c.diffusion())?,
+            channel: Channel { drop_prob: c.drop_prob as f32, noise_std: c.noise_std as f32 },
+            rectification: Rectification {
+                rho_min: c.rho_min as f32,
+                rho_max: c.rho_max as f32,
+                lambda: c.rho_lambda as f32,
+            },
+            rng: EnvRng::seed_from_u64(seed),
+            replay: VecDeque::new(),
+            record: Record {
+                z: vec![0.0; samples * d],
+                cond: vec![0.0; samples * cond_dim],
+                belief: vec![0.0; samples * d],
+                sigma: vec![0.0; samples],
+            },
+            n: spec.n_agents,
+            obs_dim: spec.obs_dim,
+            device: device.clone(),
+            train_device: train_device.clone(),
+            kinds,
+            c: c.clone(),
+        })
+    }
+
+    fn cond_dim(&self) -> usize {
+        self.obs_dim + Channel::context_dim(self.c.msg_dim)
+    }
+
+    /// Perception for observations `obs [E × N × obs_dim]` and states `state [E × state_dim]`:
+    /// writes the actor inputs `[E × N × actor_dim]`. With `record = Some(s)` the targets,
+    /// conditions, beliefs and spreads are kept as rollout samples `s..s + E·N`. Channel losses
+    /// and the DDIM start noise are drawn from `rng`.
+    pub fn perceive(
+        &mut self,
+        obs: &[f32],
+        state: &[f32],
+        out: &mut [f32],
+        record: Option<usize>,
+        rng: &mut EnvRng,
+    ) {
+        let (n, od, md, d, m) =
+            (self.n, self.obs_dim, self.c.msg_dim, self.c.latent_dim, self.c.belief_samples);
+        let rows = obs.len() / od;
+        let cd = Channel::context_dim(md);
+        let obs_t = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, od]), &self.device);
+        let messages: Vec<f32> = host(self.vib.valid().encode(obs_t).mean)
+            .into_iter()
+            .map(|x| quantise(x, self.c.msg_bits))
+            .collect();
+        let mut contexts = vec![0.0; rows * cd];
+        for (msg, ctx) in messages.chunks_exact(n * md).zip(contexts.chunks_exact_mut(n * cd)) {
+            self.channel.contexts(msg, md, rng, ctx);
+        }
+        let cw = self.cond_dim();
+        let mut cond = Vec::with_capacity(rows * cw);
+        for r in 0..rows {
+            cond.extend_from_slice(&obs[r * od..(r + 1) * od]);
+            cond.extend_from_slice(&contexts[r * cd..(r + 1) * cd]);
+        }
+        let noise: Vec<f32> = (0..m * rows * d).map(|_| rng.sample(StandardNormal)).collect();
+        let noise = Tensor::<2>::from_data(TensorData::new(noise, [m * rows, d]), &self.device);
+        let cond_t =
+            Tensor::<2>::from_data(TensorData::new(cond.clone(), [rows, cw]), &self.device).repeat_dim(0, m);
+        let samples = host(
+            self.sampler.sample(&self.denoiser.valid(), noise, cond_t).expect("shapes are the learner's own"),
+        );
+        let mut spread = vec![0.0; rows];
+        let mut one = vec![0.0; m * d];
+        for (r, s) in spread.iter_mut().enumerate() {
+            for k in 0..m {
+                one[k * d..(k + 1) * d].copy_from_slice(&samples[(k * rows + r) * d..(k * rows + r + 1) * d]);
+            }
+            *s = belief_spread(&one, m, d);
+        }
+        let width = out.len() / rows;
+        for (r, row) in out.chunks_exact_mut(width).enumerate() {
+            row[..d].copy_from_slice(&samples[r * d..(r + 1) * d]);
+            let rest = &mut row[d..];
+            let ids = rest.len() - n;
+            rest[..ids].copy_from_slice(&obs[r * od..r * od + ids]);
+            write_one_hot(r % n, &mut rest[ids..]);
+        }
+        let Some(s0) = record else { return };
+        let envs = rows / n;
+        let sd = state.len() / envs;
+        let states = Tensor::<2>::from_data(TensorData::new(state.to_vec(), [envs, sd]), &self.device);
+        let targets = host(self.target.target().forward_rows(states));
+        let rec = &mut self.record;
+        for r in 0..rows {
+            let k = s0 + r;
+            let e = r / n;
+            rec.z[k * d..(k + 1) * d].copy_from_slice(&targets[e * d..(e + 1) * d]);
+            rec.belief[k * d..(k + 1) * d].copy_from_slice(&samples[r * d..(r + 1) * d]);
+            rec.cond[k * cw..(k + 1) * cw].copy_from_slice(&cond[r * cw..(r + 1) * cw]);
+            let agents = &spread[e * n..(e + 1) * n];
+            rec.sigma[k] = agents.iter().sum::<f32>() / n as f32;
+        }
+    }
+
+    /// Moves the target encoder towards the critic's online φ (one EMA step).
+    pub fn track(&mut self, encoder: &Net) -> Result<(), Error> {
+        self.target.update(encoder)
+    }
+
+    /// Learning from a rollout whose advantages are computed and whose critic inputs are the
+    /// states: g(z) for z = φ(s) of `critic`, w (≡ 1 for w/o BF), ρ written to
+    /// `rollout.weights` (≡ 1 for w/o RSR), the rollout into the replay, then the denoiser's
+    /// and messenger's updates. Returns w (the PPO sampling weights) and the stats.
+    pub fn learn(
+        &mut self,
+        critic: &LatentCritic,
+        rollout: &mut Rollout,
+    ) -> Result<(Vec<f32>, EvaStats), Error> {
+        let dims = rollout.dims;
+        let s = dims.samples();
+        let states = Tensor::<2>::from_data(
+            TensorData::new(rollout.critic_in.clone(), [s, dims.critic_in]),
+            &self.device,
+        );
+        let g = critic.sensitivity(critic.encode(states));
+        let w = self.sampling_weights(&g);
+        let rho = self.rectification_weights(&w);
+        rollout.weights.copy_from_slice(&rho);
+        let (belief_error, belief_error_top) = self.belief_errors(&g);
+        self.replay.push_back(Replayed {
+            z: self.record.z.clone(),
+            cond: self.record.cond.clone(),
+            w: w.clone(),
+        });
+        if self.replay.len() > self.c.replay_rollouts {
+            self.replay.pop_front();
+        }
+        let diffusion_loss = self.train_denoiser()?;
+        let y: Vec<f32> = match self.c.cib_target {
+            CibTarget::Value => rollout.values.clone(),
+            CibTarget::Advantage => rollout.advantages.clone(),
+            CibTarget::Critical => {
+                let mean = mean(&g);
+                g.iter().map(|&v| f32::from(u8::from(v >= mean))).collect()
+            }
+        };
+        let kl = self.train_messenger(&y)?;
+        let stats = EvaStats {
+            g: mean(&g),
+            w: mean(&w),
+            rho: mean(&rho),
+            sigma: mean(&self.record.sigma),
+            kl,
+            diffusion_loss,
+            belief_error,
+            belief_error_top,
+        };
+        Ok((w, stats))
+    }
+
+    /// w = clip(g / mean g, w_min, w_max)^α (Eq. 12), or all ones without Backward Flow.
+    pub fn sampling_weights(&self, g: &[f32]) -> Vec<f32> {
+        match self.kinds.sampling {
+            SamplingKind::ValueWeighted => {
+                sensitivity_weights(g, self.c.w_min as f32, self.c.w_max as f32, self.c.alpha as f32)
+            }
+            SamplingKind::Uniform => vec![1.0; g.len()],
+        }
+    }
+
+    /// ρ of Eq. 22 from `w` and the recorded belief spreads, or all ones without RSR.
+    pub fn rectification_weights(&self, w: &[f32]) -> Vec<f32> {
+        match self.kinds.rectify {
+            RectifyKind::RiskSensitive => self.rectification.weights(w, &self.record.sigma),
+            RectifyKind::None => vec![1.0; w.len()],
+        }
+    }
+
+    /// Mean ‖ẑ − z‖ over the rollout and over its top-10% samples by `g`.
+    fn belief_errors(&self, g: &[f32]) -> (f32, f32) {
+        let d = self.c.latent_dim;
+        let errors: Vec<f32> = self
+            .record
+            .belief
+            .chunks_exact(d)
+            .zip(self.record.z.chunks_exact(d))
+            .map(|(b, z)| b.iter().zip(z).map(|(b, z)| (b - z) * (b - z)).sum::<f32>().sqrt())
+            .collect();
+        let mut sorted = g.to_vec();
+        sorted.sort_by(f32::total_cmp);
+        let threshold = sorted[(sorted.len() * 9) / 10];
+        let top: Vec<f32> = errors.iter().zip(g).filter(|&(_, &g)| g >= threshold).map(|(e, _)| *e).collect();
+        (mean(&errors), mean(&top))
+    }
+
+    /// `aux_updates` noise-prediction steps on replay samples drawn ∝ w (Eqs. 13–15); the mean
+    /// loss.
+    fn train_denoiser(&mut self) -> Result<f32, Error> {
+        let (d, cw, b) = (self.c.latent_dim, self.cond_dim(), self.c.aux_batch);
+        let per = self.replay[0].w.len();
+        let all: Vec<f32> = self.replay.iter().flat_map(|r| r.w.iter().copied()).collect();
+        let sampler = WeightedSampler::new(&all);
+        let mut total = 0.0;
+        for _ in 0..self.c.aux_updates {
+            let (mut z, mut cond) = (Vec::with_capacity(b * d), Vec::with_capacity(b * cw));
+            for k in sampler.sample_n(b, &mut self.rng) {
+                let (r, i) = (&self.replay[k / per], k % per);
+                z.extend_from_slice(&r.z[i * d..(i + 1) * d]);
+                cond.extend_from_slice(&r.cond[i * cw..(i + 1) * cw]);
+            }
+            let (steps, eps) = draw_steps_and_noise(&mut self.rng, b, d, self.c.diffusion_steps);
+            let t = |v: Vec<f32>, f: usize| {
+                Tensor::<2>::from_data(TensorData::new(v, [b, f]), &self.train_device)
+            };
+            let loss = noise_prediction_loss(&self.denoiser, t(z, d), t(cond, cw), &steps, t(eps, d))?;
+            total += loss.clone().into_scalar::<f32>();
+            let grads = GradientsParams::from_grads(loss.backward(), &self.denoiser);
+            self.denoiser = self.denoiser_optim.step(self.c.aux_lr, self.denoiser.clone(), grads);
+        }
+        Ok(total / self.c.aux_updates as f32)
+    }
+
+    /// `aux_updates` CIB steps (Eq. 19) on uniform rollout samples with targets `y`; the mean
+    /// KL. Without the bottleneck the message is the encoder's mean (no sampling noise, β = 0).
+    fn train_messenger(&mut self, y: &[f32]) -> Result<f32, Error> {
+        let (od, cw, md, b) = (self.obs_dim, self.cond_dim(), self.c.msg_dim, self.c.aux_batch);
+        let mut total = 0.0;
+        for _ in 0..self.c.aux_updates {
+            let (mut obs, mut target) = (Vec::with_capacity(b * od), Vec::with_capacity(b));
+            for _ in 0..b {
+                let i = self.rng.random_range(0..y.len());
+                obs.extend_from_slice(&self.record.cond[i * cw..i * cw + od]);
+                target.push(y[i]);
+            }
+            let eps: Vec<f32> = match self.kinds.messages {
+                CibKind::Bottleneck => (0..b * md).map(|_| self.rng.sample(StandardNormal)).collect(),
+                CibKind::Deterministic => vec![0.0; b * md],
+            };
+            let t = |v: Vec<f32>, f: usize| {
+                Tensor::<2>::from_data(TensorData::new(v, [b, f]), &self.train_device)
+            };
+            let loss = self.vib.loss(t(obs, od), t(target, 1), t(eps, md))?;
+            total += loss.kl.into_scalar::<f32>();
+            let grads = GradientsParams::from_grads(loss.total.backward(), &self.vib);
+            self.vib = self.vib_optim.step(self.c.aux_lr, self.vib.clone(), grads);
+        }
+        Ok(total / self.c.aux_updates as f32)
+    }
+}
+
+fn mean(v: &[f32]) -> f32 {
+    v.iter().sum::<f32>() / v.len().max(1) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::recipe::Recipe;
+
+    /// The learner of recipe `algo` for 2 agents with 3-wide observations and 4-wide states.
+    fn learner(algo: &str) -> EvaGen {
+        let spec = EnvSpec {
+            name: "t".into(),
+            n_agents: 2,
+            obs_dim: 3,
+            state_dim: 4,
+            n_actions: 2,
+            episode_limit: 5,
+        };
+        let device = Device::flex();
+        let train = device.clone().autodiff();
+        let mut rng = EnvRng::seed_from_u64(1);
+        let mut init = Init::new(&mut rng, &train);
+        let c = EvaConfig { latent_dim: 4, denoiser_hidden: 8, ..EvaConfig::default() };
+        let net = NetConfig { hidden: 8, ..NetConfig::default() };
+        let critic = LatentCritic::new(&mut init, 4, &c.latent(&net)).unwrap();
+        let kinds = Recipe::by_name(algo).unwrap().eva.unwrap();
+        EvaGen::new(&mut init, &spec, &c, &net, kinds, &critic.encoder, 8, 3, &device, &train).unwrap()
+    }
+
+    const G: [f32; 8] = [0.1, 2.0, 0.5, 0.0, 3.0, 1.0, 0.2, 0.7];
+
+    #[test]
+    fn without_backward_flow_every_sampling_weight_is_one() {
+        let full = learner("eva-gen").sampling_weights(&G);
+        assert!(full.iter().any(|&w| (w - 1.0).abs() > 1e-3), "{full:?}");
+        assert_eq!(learner("eva-gen-wo-bf").sampling_weights(&G), vec![1.0; 8]);
+    }
+
+    #[test]
+    fn without_rectification_every_rho_is_one() {
+        let full = learner("eva-gen");
+        let w = full.sampling_weights(&G);
+        let rho = full.rectification_weights(&w);
+        assert!(rho.iter().any(|&r| (r - 1.0).abs() > 1e-3), "{rho:?}");
+        let ablated = learner("eva-gen-wo-rsr");
+        assert_eq!(ablated.rectification_weights(&ablated.sampling_weights(&G)), vec![1.0; 8]);
+    }
+
+    #[test]
+    fn perception_writes_belief_obs_and_id_and_records_every_sample() {
+        let mut l = learner("eva-gen");
+        let obs: Vec<f32> = (0..2 * 2 * 3).map(|v| v as f32 * 0.1).collect();
+        let state = vec![0.5; 2 * 4];
+        let mut out = vec![0.0; 2 * 2 * (4 + 3 + 2)];
+        let mut rng = EnvRng::seed_from_u64(9);
+        l.perceive(&obs, &state, &mut out, Some(4), &mut rng);
+        for (r, row) in out.chunks_exact(9).enumerate() {
+            assert_eq!(&row[4..7], &obs[r * 3..r * 3 + 3]);
+            assert_eq!(row[7 + r % 2], 1.0);
+            assert!(row[..4].iter().all(|v| v.is_finite()));
+        }
+        assert_eq!(&l.record.belief[16..20], &out[..4]);
+        assert!(l.record.sigma[4..].iter().all(|&s| s > 0.0), "{:?}", l.record.sigma);
+        assert_eq!(l.record.sigma[..4], [0.0; 4]);
+    }
+}

@@ -1,0 +1,56 @@
+//! EVA-Gen wired into the trainer: the bit budget is a config error naming the numbers, ρ ≡ 1
+//! without RSR (and not otherwise), and resuming an EVA-Gen run is refused.
+
+mod common;
+
+use evagen::{Config, Trainer};
+
+fn config(algo: &str, extra: &[&str]) -> Config {
+    let mut sets: Vec<String> =
+        [format!("algo={algo}"), "steps=80".into(), "n_envs=4".into(), "rollout_len=10".into()].into();
+    sets.extend(
+        ["ppo.epochs=1", "eva.latent_dim=8", "eva.aux_batch=32", "eva.aux_updates=2"].map(String::from),
+    );
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    Config::resolve(None, &sets).expect("valid config")
+}
+
+#[test]
+fn messages_over_the_bit_budget_are_a_config_error() {
+    let c = config("eva-gen", &["eva.msg_dim=8", "eva.msg_bits=8", "eva.bandwidth_bits=100"]);
+    let err = Trainer::new(c, common::corridor(false)).err().expect("over budget").to_string();
+    for part in ["eva.bandwidth_bits", "2 agents", "8 dims", "8 bits", "128", "100"] {
+        assert!(err.contains(part), "{part} missing from: {err}");
+    }
+    let c = config("eva-gen", &["eva.msg_dim=8", "eva.msg_bits=8", "eva.bandwidth_bits=128"]);
+    assert!(Trainer::new(c, common::corridor(false)).is_ok());
+}
+
+#[test]
+fn rho_is_one_without_rsr_and_varies_with_it() {
+    let weights = |algo: &str| {
+        let mut t = Trainer::new(config(algo, &[]), common::corridor(false)).unwrap();
+        let stats = t.iterate().unwrap();
+        let eva = stats.eva.expect("EVA-Gen stats");
+        assert!(
+            eva.g.is_finite() && eva.diffusion_loss.is_finite() && eva.belief_error.is_finite(),
+            "{eva:?}"
+        );
+        t.sample_weights().to_vec()
+    };
+    let full = weights("eva-gen");
+    assert!(full.iter().any(|&r| (r - 1.0).abs() > 1e-3), "ρ of the full method is not constant");
+    assert!(weights("eva-gen-wo-rsr").iter().all(|&r| r == 1.0));
+}
+
+#[test]
+fn eva_gen_runs_cannot_be_resumed() {
+    let c = config("eva-gen", &[]);
+    let mut t = Trainer::new(c.clone(), common::corridor(false)).unwrap();
+    t.iterate().unwrap();
+    let path = std::env::temp_dir().join(format!("evagen-eva-{}.ckpt", std::process::id()));
+    t.save(&path).unwrap();
+    let err = Trainer::load(&path, &c, common::corridor(false)).err().expect("refused").to_string();
+    std::fs::remove_file(&path).unwrap();
+    assert!(err.contains("cannot be resumed") && err.contains("denoiser"), "{err}");
+}
