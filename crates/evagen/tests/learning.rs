@@ -8,12 +8,12 @@ use evagen::{Config, Trainer};
 /// Env-step budget per seed.
 const BUDGET: u64 = 24_000;
 
-/// Env steps until greedy SR ≥ 0.9 (evaluated after every iteration), or `None`.
-fn steps_to_solve(algo: &str, seed: u64, extra: &[&str]) -> Option<u64> {
+/// Env steps until greedy SR ≥ 0.9 (evaluated after every iteration) within `budget`, or `None`.
+fn steps_to_solve(algo: &str, seed: u64, extra: &[&str], budget: u64) -> Option<u64> {
     let mut sets: Vec<String> = [
         format!("algo={algo}"),
         format!("seed={seed}"),
-        format!("steps={BUDGET}"),
+        format!("steps={budget}"),
         "n_envs=16".into(),
         "rollout_len=20".into(),
         "ppo.epochs=4".into(),
@@ -23,7 +23,7 @@ fn steps_to_solve(algo: &str, seed: u64, extra: &[&str]) -> Option<u64> {
     sets.extend(extra.iter().map(|s| s.to_string()));
     let config = Config::resolve(None, &sets).expect("valid config");
     let mut trainer = Trainer::new(config, common::corridor(false)).expect("trainer");
-    while trainer.env_steps() < BUDGET {
+    while trainer.env_steps() < budget {
         trainer.iterate().expect("finite losses");
         if trainer.evaluate(32).expect("eval").success_rate >= 0.9 {
             return Some(trainer.env_steps());
@@ -33,7 +33,11 @@ fn steps_to_solve(algo: &str, seed: u64, extra: &[&str]) -> Option<u64> {
 }
 
 fn check(algo: &str, extra: &[&str]) {
-    let results: Vec<Option<u64>> = (0..3).map(|seed| steps_to_solve(algo, seed, extra)).collect();
+    check_within(algo, extra, BUDGET);
+}
+
+fn check_within(algo: &str, extra: &[&str], budget: u64) {
+    let results: Vec<Option<u64>> = (0..3).map(|seed| steps_to_solve(algo, seed, extra, budget)).collect();
     eprintln!("{algo} {extra:?}: env steps to SR ≥ 0.9 per seed: {results:?}");
     assert!(results.iter().all(Option::is_some), "{algo} {extra:?} failed: {results:?}");
 }
@@ -56,4 +60,15 @@ fn recurrent_mappo_solves_the_corridor() {
 #[test]
 fn eva_gen_solves_the_corridor() {
     check("eva-gen", &["eva.latent_dim=16", "eva.aux_batch=128"]);
+}
+
+/// The actor sees only [ẑ_i, id]: the belief must carry the agent's position. Twice the budget:
+/// the belief has to be learnt before the policy can use it.
+#[test]
+fn eva_gen_solves_the_corridor_from_its_belief_alone() {
+    check_within(
+        "eva-gen",
+        &["eva.latent_dim=16", "eva.aux_batch=128", "eva.actor_input=belief"],
+        2 * BUDGET,
+    );
 }
