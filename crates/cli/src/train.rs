@@ -202,6 +202,9 @@ pub fn run_bench_train(args: &BenchTrainArgs) -> Result<()> {
             r.seconds,
             100.0 * r.rollout_fraction
         );
+        if let Some(flops) = r.belief_flops_per_decision {
+            println!("belief sampler: {flops} matmul FLOPs per decision (one agent, one DDIM sample)");
+        }
     }
     Ok(())
 }

@@ -502,6 +502,8 @@ pub struct BenchReport {
     pub agent_steps_per_s: f64,
     /// Fraction of the time spent collecting rollouts.
     pub rollout_fraction: f64,
+    /// EVA-Gen's DDIM matmul FLOPs per belief sample of one agent (the compute budget C_comp).
+    pub belief_flops_per_decision: Option<u64>,
 }
 
 /// Times `iterations` training iterations of `config` (no run directory is written).
@@ -528,6 +530,7 @@ pub fn bench(config: Config, iterations: usize) -> Result<BenchReport, Error> {
         env_steps,
         seconds,
         env_steps_per_s: sps,
+        belief_flops_per_decision: trainer.belief_flops_per_decision(),
         agent_steps_per_s: sps * trainer.spec().n_agents as f64,
         rollout_fraction: rollout_s / seconds,
     })

@@ -413,6 +413,11 @@ impl Trainer {
     pub fn iteration(&self) -> u64 {
         self.iteration
     }
+    /// EVA-Gen's belief sampler FLOPs per decision (one sample of one agent), if any.
+    pub fn belief_flops_per_decision(&self) -> Option<u64> {
+        self.eva.as_ref().map(EvaGen::flops_per_decision)
+    }
+
     /// The per-sample weights of the last rollout's PPO loss (EVA-Gen: ρ; otherwise ones).
     pub fn sample_weights(&self) -> &[f32] {
         &self.rollout.weights
@@ -618,7 +623,8 @@ impl Trainer {
 
     /// PPO epochs over the current rollout: each epoch a shuffle of the rollout's units, or,
     /// with per-sample `sampling` weights (EVA-Gen's D_val), as many units drawn with
-    /// replacement ∝ the weight of their first sample.
+    /// replacement ∝ the weight of their first sample (EVA-Gen's w depends on the state only, so
+    /// every agent of a step has the same).
     fn update(&mut self, sampling: Option<&[f32]>) -> Result<LossStats, Error> {
         let p = self.config.ppo.clone();
         if let Some(vn) = &mut self.value_norm {

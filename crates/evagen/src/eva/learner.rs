@@ -142,6 +142,11 @@ impl EvaGen {
         })
     }
 
+    /// The DDIM sampler's matmul FLOPs per decision, one agent's belief sample (C_comp).
+    pub fn flops_per_decision(&self) -> u64 {
+        self.sampler.flops_per_decision(&self.denoiser)
+    }
+
     fn cond_dim(&self) -> usize {
         self.obs_dim + Channel::context_dim(self.c.msg_dim)
     }
@@ -196,9 +201,9 @@ impl EvaGen {
         for (r, row) in out.chunks_exact_mut(width).enumerate() {
             row[..d].copy_from_slice(&samples[r * d..(r + 1) * d]);
             let rest = &mut row[d..];
-            let ids = rest.len() - n;
-            rest[..ids].copy_from_slice(&obs[r * od..r * od + ids]);
-            write_one_hot(r % n, &mut rest[ids..]);
+            let obs_part = rest.len() - n;
+            rest[..obs_part].copy_from_slice(&obs[r * od..r * od + obs_part]);
+            write_one_hot(r % n, &mut rest[obs_part..]);
         }
         let Some(s0) = record else { return };
         let envs = rows / n;

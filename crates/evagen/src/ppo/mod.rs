@@ -30,7 +30,7 @@ pub struct MiniBatch {
     pub old_log_probs: Tensor<1>,
     /// Advantages `[N·L·B]`.
     pub advantages: Tensor<1>,
-    /// Surrogate weights `[N·L·B]`.
+    /// Surrogate and value-loss weights `[N·L·B]`.
     pub weights: Tensor<1>,
     /// Normalised old values `[N·L·B]`.
     pub old_values: Tensor<1>,

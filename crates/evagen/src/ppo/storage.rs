@@ -64,7 +64,7 @@ pub struct Rollout {
     pub advantages: Vec<f32>,
     /// Returns (value targets), de-normalised.
     pub returns: Vec<f32>,
-    /// Per-sample surrogate weights.
+    /// Per-sample weights of the surrogate and the value loss.
     pub weights: Vec<f32>,
 }
 
