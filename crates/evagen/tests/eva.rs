@@ -54,3 +54,39 @@ fn eva_gen_runs_cannot_be_resumed() {
     std::fs::remove_file(&path).unwrap();
     assert!(err.contains("cannot be resumed") && err.contains("denoiser"), "{err}");
 }
+
+#[test]
+fn train_csv_logs_the_eva_means_every_iteration() {
+    use evagen::run::{self, RunOptions, Silent};
+    let mut c = config("eva-gen", &["eval_interval=40", "eval_episodes=2", "checkpoint_interval=40"]);
+    c.env = "pass/CRB".into();
+    let dir = std::env::temp_dir().join(format!("evagen-eva-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let opts = RunOptions {
+        command: "test".into(),
+        stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    };
+    let out = run::train(c, &dir, &opts, &mut Silent).unwrap();
+    let text = std::fs::read_to_string(out.dir.join("train.csv")).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    for name in [
+        "eva/g",
+        "eva/w",
+        "eva/rho",
+        "eva/sigma",
+        "eva/kl",
+        "eva/diffusion_loss",
+        "eva/belief_error",
+        "eva/belief_error_top10",
+    ] {
+        let k = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name} in {header:?}"));
+        for row in &rows {
+            let v: f32 = row[k].parse().unwrap_or_else(|e| panic!("{name} = {:?}: {e}", row[k]));
+            assert!(v.is_finite(), "{name} = {v}");
+        }
+    }
+}
