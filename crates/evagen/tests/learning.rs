@@ -57,13 +57,18 @@ fn recurrent_mappo_solves_the_corridor() {
     check("mappo", &["network.gru=true", "network.chunk_len=10"]);
 }
 
+/// Measured: 320, 320 and 960 env steps, far fewer than MAPPO: "greedy" EVA-Gen still acts on a
+/// sampled belief, so an untrained actor is already a randomised policy (greedy SR 0.44, 0, 0
+/// before any update), which un-sticks agents that a deterministic MAPPO policy leaves stuck.
 #[test]
 fn eva_gen_solves_the_corridor() {
-    check("eva-gen", &["eva.latent_dim=16", "eva.aux_batch=128"]);
+    check("eva-gen", &[]);
 }
 
-/// The actor sees only [ẑ_i, id]: the belief must carry the agent's position. Twice the budget:
-/// the belief has to be learnt before the policy can use it.
+/// The actor sees only [ẑ_i, id]. The corridor's optimal policy is "always right", so this
+/// checks that a belief-only actor learns, not that the belief is informative (that is
+/// `tests/eva.rs`, the falling belief error). Twice the budget: measured 5760, 6080 and 23040
+/// env steps.
 #[test]
 fn eva_gen_solves_the_corridor_from_its_belief_alone() {
     check_within(
