@@ -443,6 +443,16 @@ impl Trainer {
         let (sampling, eva) = match (&mut self.eva, &self.model.critic) {
             (Some(learner), Critic::Latent(critic)) => {
                 let (w, stats) = learner.learn(&critic.valid(), &mut self.rollout)?;
+                for (loss, value) in [("diffusion", stats.diffusion_loss), ("message KL", stats.kl)] {
+                    if !value.is_finite() {
+                        return Err(Error::NonFiniteLoss {
+                            loss,
+                            value,
+                            step: self.env_steps,
+                            last_checkpoint: None,
+                        });
+                    }
+                }
                 (Some(w), Some(stats))
             }
             _ => (None, None),
