@@ -5,7 +5,9 @@
 //! action sampling + minibatch shuffling (one generator, saved in checkpoints), training envs
 //! (re-seeded from the env-step count at every checkpoint boundary, so a resumed run sees the
 //! same episodes as an uninterrupted one) and evaluation envs (the same seeds at every
-//! evaluation).
+//! evaluation). EVA-Gen adds its learner's stream (replay draws, diffusion and message noise);
+//! its channel losses and DDIM start noise come from the action stream while training and from
+//! a fixed stream at every evaluation.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -261,7 +263,7 @@ fn transpose(src: &[f32], outer: usize, inner: usize, f: usize) -> Vec<f32> {
     dst
 }
 
-/// One inference pass of `net` over agent-major rows `[N × rows × F]`, with GRU state
+/// One inference pass of a network's `forward` over agent-major rows `[N × rows × F]`, with GRU state
 /// `[N × rows × H]` if the net is recurrent. Returns outputs `[N × rows × out]` and the new state.
 fn infer(
     forward: impl Fn(Tensor<3>, Option<Recurrence>) -> (Tensor<3>, Option<Tensor<3>>),
@@ -344,7 +346,6 @@ impl Trainer {
             )?),
             _ => None,
         };
-
         let optim = AdamConfig::new().with_epsilon(config.ppo.adam_eps as f32).init();
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims {
@@ -413,6 +414,7 @@ impl Trainer {
     pub fn iteration(&self) -> u64 {
         self.iteration
     }
+
     /// EVA-Gen's belief sampler FLOPs per decision (one sample of one agent), if any.
     pub fn belief_flops_per_decision(&self) -> Option<u64> {
         self.eva.as_ref().map(EvaGen::flops_per_decision)
@@ -740,7 +742,8 @@ impl Trainer {
         let mut actions = vec![0; episodes * n];
         let mut log_probs = vec![0.0; a];
         let mut results: Vec<Option<EpisodeMetrics>> = vec![None; episodes];
-        let mut noise = EnvRng::seed_from_u64(derive_seed(self.config.seed, EVAL_STREAM));
+        let mut noise =
+            EnvRng::seed_from_u64(derive_seed(derive_seed(self.config.seed, EVAL_STREAM), EVA_STREAM));
         let mut done = vec![false; episodes];
         while results.iter().any(Option::is_none) {
             match &mut self.eva {

@@ -67,7 +67,7 @@ fn eva_gen_solves_the_corridor() {
 
 /// The actor sees only [ẑ_i, id]. The corridor's optimal policy is "always right", so this
 /// checks that a belief-only actor learns, not that the belief is informative (that is
-/// `tests/eva.rs`, the falling belief error). Twice the budget: measured 5760, 6080 and 23040
+/// `tests/eva.rs`, the falling belief error). Twice the budget: measured 5760, 5760 and 23680
 /// env steps.
 #[test]
 fn eva_gen_solves_the_corridor_from_its_belief_alone() {
