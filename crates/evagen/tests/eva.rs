@@ -108,3 +108,24 @@ fn the_belief_error_and_the_diffusion_loss_fall_with_training() {
     assert!(last.belief_error < 0.75 * first.belief_error, "{first:?} → {last:?}");
     assert!(last.diffusion_loss < 0.75 * first.diffusion_loss, "{first:?} → {last:?}");
 }
+
+#[test]
+fn every_eva_recipe_and_cib_target_trains_with_finite_stats() {
+    let cases: [(&str, &[&str]); 6] = [
+        ("eva-gen-wo-bf", &[]),
+        ("eva-gen-wo-cib", &[]),
+        ("eva-gen", &["eva.cib_target=advantage", "eva.drop_prob=0.5", "eva.noise_std=0.1"]),
+        ("eva-gen", &["eva.cib_target=critical", "eva.actor_input=belief"]),
+        ("eva-gen", &["eva.belief_samples=4", "eva.ddim_steps=1"]),
+        ("eva-gen-wo-rsr", &["ppo.minibatches=2"]),
+    ];
+    for (algo, extra) in cases {
+        let mut t = Trainer::new(config(algo, extra), common::corridor(false)).unwrap();
+        for _ in 0..2 {
+            let e = t.iterate().unwrap().eva.expect("EVA-Gen stats");
+            let all = [e.g, e.w, e.rho, e.sigma, e.kl, e.diffusion_loss, e.belief_error, e.belief_error_top];
+            assert!(all.iter().all(|v| v.is_finite()), "{algo} {extra:?}: {e:?}");
+        }
+        assert!(t.evaluate(2).unwrap().success_rate.is_finite());
+    }
+}
