@@ -16,7 +16,7 @@ pub struct ConfigArgs {
     /// Environment, e.g. `pass/CRB` (see `evagen envs`).
     #[arg(long)]
     env: Option<String>,
-    /// Algorithm: ippo | mappo.
+    /// Algorithm: ippo | mappo | eva-gen | eva-gen-wo-bf | eva-gen-wo-cib | eva-gen-wo-rsr.
     #[arg(long)]
     algo: Option<String>,
     /// Run seed.
@@ -202,6 +202,9 @@ pub fn run_bench_train(args: &BenchTrainArgs) -> Result<()> {
             r.seconds,
             100.0 * r.rollout_fraction
         );
+        if let Some(flops) = r.belief_flops_per_decision {
+            println!("belief sampler: {flops} matmul FLOPs per decision (one agent, one DDIM sample)");
+        }
     }
     Ok(())
 }

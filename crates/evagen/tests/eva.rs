@@ -1,0 +1,131 @@
+//! EVA-Gen wired into the trainer: the bit budget is a config error naming the numbers, ρ ≡ 1
+//! without RSR (and not otherwise), resuming an EVA-Gen run is refused, `train.csv` carries the
+//! EVA-Gen means, and the belief improves with training.
+
+mod common;
+
+use evagen::{Config, Trainer};
+
+fn config(algo: &str, extra: &[&str]) -> Config {
+    let mut sets: Vec<String> =
+        [format!("algo={algo}"), "steps=80".into(), "n_envs=4".into(), "rollout_len=10".into()].into();
+    sets.extend(
+        ["ppo.epochs=1", "eva.latent_dim=8", "eva.aux_batch=32", "eva.aux_updates=2"].map(String::from),
+    );
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    Config::resolve(None, &sets).expect("valid config")
+}
+
+#[test]
+fn messages_over_the_bit_budget_are_a_config_error() {
+    let c = config("eva-gen", &["eva.msg_dim=8", "eva.msg_bits=8", "eva.bandwidth_bits=100"]);
+    let err = Trainer::new(c, common::corridor(false)).err().expect("over budget").to_string();
+    for part in ["eva.bandwidth_bits", "2 agents", "8 dims", "8 bits", "128", "100"] {
+        assert!(err.contains(part), "{part} missing from: {err}");
+    }
+    let c = config("eva-gen", &["eva.msg_dim=8", "eva.msg_bits=8", "eva.bandwidth_bits=128"]);
+    assert!(Trainer::new(c, common::corridor(false)).is_ok());
+}
+
+#[test]
+fn rho_is_one_without_rsr_and_varies_with_it() {
+    let weights = |algo: &str| {
+        let mut t = Trainer::new(config(algo, &[]), common::corridor(false)).unwrap();
+        let stats = t.iterate().unwrap();
+        let eva = stats.eva.expect("EVA-Gen stats");
+        assert!(
+            eva.g.is_finite() && eva.diffusion_loss.is_finite() && eva.belief_error.is_finite(),
+            "{eva:?}"
+        );
+        t.sample_weights().to_vec()
+    };
+    let full = weights("eva-gen");
+    assert!(full.iter().any(|&r| (r - 1.0).abs() > 1e-3), "ρ of the full method is not constant");
+    assert!(weights("eva-gen-wo-rsr").iter().all(|&r| r == 1.0));
+}
+
+#[test]
+fn eva_gen_runs_cannot_be_resumed() {
+    let c = config("eva-gen", &[]);
+    let mut t = Trainer::new(c.clone(), common::corridor(false)).unwrap();
+    t.iterate().unwrap();
+    let path = std::env::temp_dir().join(format!("evagen-eva-{}.ckpt", std::process::id()));
+    t.save(&path).unwrap();
+    let err = Trainer::load(&path, &c, common::corridor(false)).err().expect("refused").to_string();
+    std::fs::remove_file(&path).unwrap();
+    assert!(err.contains("cannot be resumed") && err.contains("denoiser"), "{err}");
+}
+
+#[test]
+fn train_csv_logs_the_eva_means_every_iteration() {
+    use evagen::run::{self, RunOptions, Silent};
+    let mut c = config("eva-gen", &["eval_interval=40", "eval_episodes=2", "checkpoint_interval=40"]);
+    c.env = "pass/CRB".into();
+    let dir = std::env::temp_dir().join(format!("evagen-eva-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let opts = RunOptions {
+        command: "test".into(),
+        stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    };
+    let out = run::train(c, &dir, &opts, &mut Silent).unwrap();
+    let text = std::fs::read_to_string(out.dir.join("train.csv")).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    for name in [
+        "eva/g",
+        "eva/w",
+        "eva/rho",
+        "eva/sigma",
+        "eva/kl",
+        "eva/diffusion_loss",
+        "eva/belief_error",
+        "eva/belief_error_top10",
+    ] {
+        let k = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name} in {header:?}"));
+        for row in &rows {
+            let v: f32 = row[k].parse().unwrap_or_else(|e| panic!("{name} = {:?}: {e}", row[k]));
+            assert!(v.is_finite(), "{name} = {v}");
+        }
+    }
+}
+
+/// Backward Flow learns: on the corridor the belief error ‖ẑ − z‖ and the diffusion loss fall
+/// over 30 iterations (measured: 8.3 → 3.7 and 0.58 → 0.27 at seed 0).
+#[test]
+fn the_belief_error_and_the_diffusion_loss_fall_with_training() {
+    let c = Config::resolve(
+        None,
+        &["algo=eva-gen", "n_envs=16", "rollout_len=20", "ppo.epochs=4", "ppo.lr=2e-3", "steps=24000"]
+            .map(String::from),
+    )
+    .unwrap();
+    let mut t = Trainer::new(c, common::corridor(false)).unwrap();
+    let stats: Vec<_> = (0..30).map(|_| t.iterate().unwrap().eva.unwrap()).collect();
+    let (first, last) = (stats[0], stats[29]);
+    assert!(last.belief_error < 0.75 * first.belief_error, "{first:?} → {last:?}");
+    assert!(last.diffusion_loss < 0.75 * first.diffusion_loss, "{first:?} → {last:?}");
+}
+
+#[test]
+fn every_eva_recipe_and_cib_target_trains_with_finite_stats() {
+    let cases: [(&str, &[&str]); 6] = [
+        ("eva-gen-wo-bf", &[]),
+        ("eva-gen-wo-cib", &[]),
+        ("eva-gen", &["eva.cib_target=advantage", "eva.drop_prob=0.5", "eva.noise_std=0.1"]),
+        ("eva-gen", &["eva.cib_target=critical", "eva.actor_input=belief"]),
+        ("eva-gen", &["eva.belief_samples=4", "eva.ddim_steps=1"]),
+        ("eva-gen-wo-rsr", &["ppo.minibatches=2"]),
+    ];
+    for (algo, extra) in cases {
+        let mut t = Trainer::new(config(algo, extra), common::corridor(false)).unwrap();
+        for _ in 0..2 {
+            let e = t.iterate().unwrap().eva.expect("EVA-Gen stats");
+            let all = [e.g, e.w, e.rho, e.sigma, e.kl, e.diffusion_loss, e.belief_error, e.belief_error_top];
+            assert!(all.iter().all(|v| v.is_finite()), "{algo} {extra:?}: {e:?}");
+        }
+        assert!(t.evaluate(2).unwrap().success_rate.is_finite());
+    }
+}
