@@ -75,9 +75,9 @@ pub enum SamplingKind {
 pub enum CibKind {
     /// Gaussian VIB messages, −log p(y|u) + β KL (Eqs. 16–19).
     Bottleneck,
-    /// The encoder's mean with the same bits, no sampling noise and β = 0 (w/o CIB). It is
-    /// trained on the same target y as the bottleneck, not end to end through the diffusion
-    /// condition (a simplification of method.md's ablation).
+    /// w/o CIB (method.md "Ablations"): the encoder's mean with the same bits, no sampling
+    /// noise, no KL and no value target; trained end to end by the diffusion loss through the
+    /// condition it feeds (straight-through quantisation).
     Deterministic,
 }
 

@@ -4,6 +4,7 @@
 //! corrupted by Gaussian noise, and aggregated into each agent's context
 //! c_i = [mean of the messages received from N(i) ∪ {i}, fraction received].
 
+use burn::tensor::Tensor;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -65,27 +66,86 @@ impl Channel {
     pub fn contexts(&self, messages: &[f32], d: usize, rng: &mut impl Rng, out: &mut [f32]) -> usize {
         let n = messages.len() / d;
         assert_eq!(out.len(), n * Self::context_dim(d), "context buffer must be [N × (d + 1)]");
+        let mut r = Reception::new(n, d);
+        let dropped = self.transmit(rng, &mut r);
+        r.aggregate(messages, out);
+        dropped
+    }
+
+    /// Draws which of `r`'s N(N−1) transmissions arrive and their corruption, filling `r`.
+    /// Returns how many were dropped.
+    pub fn transmit(&self, rng: &mut impl Rng, r: &mut Reception) -> usize {
+        let (n, d) = (r.fraction.len(), r.noise.len() / r.fraction.len());
         let mut dropped = 0;
-        for (i, ctx) in out.chunks_exact_mut(d + 1).enumerate() {
-            let (mean, count) = ctx.split_at_mut(d);
-            mean.copy_from_slice(&messages[i * d..(i + 1) * d]);
-            let mut received = 1usize;
+        for i in 0..n {
+            let (mix, noise) = (&mut r.mix[i * n..(i + 1) * n], &mut r.noise[i * d..(i + 1) * d]);
+            mix.fill(0.0);
+            noise.fill(0.0);
+            mix[i] = 1.0;
             for j in (0..n).filter(|&j| j != i) {
                 if rng.random::<f32>() < self.drop_prob {
                     dropped += 1;
                     continue;
                 }
-                received += 1;
-                for (m, &u) in mean.iter_mut().zip(&messages[j * d..(j + 1) * d]) {
-                    let noise: f32 = if self.noise_std > 0.0 { StandardNormal.sample(rng) } else { 0.0 };
-                    *m += u + self.noise_std * noise;
+                mix[j] = 1.0;
+                for m in noise.iter_mut() {
+                    let e: f32 = if self.noise_std > 0.0 { StandardNormal.sample(rng) } else { 0.0 };
+                    *m += self.noise_std * e;
                 }
             }
-            mean.iter_mut().for_each(|m| *m /= received as f32);
-            count[0] = received as f32 / n as f32;
+            let received: f32 = mix.iter().sum();
+            mix.iter_mut().for_each(|m| *m /= received);
+            noise.iter_mut().for_each(|m| *m /= received);
+            r.fraction[i] = received / n as f32;
         }
         dropped
     }
+}
+
+/// What one env's broadcast delivered, so that contexts can be rebuilt from fresh messages:
+/// receiver i's context is Σ_j mix[i][j]·u_j + noise[i] and its fraction received.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reception {
+    /// `[N × N]`: 1/received for each message receiver i got (its own included), else 0.
+    pub mix: Vec<f32>,
+    /// `[N × d]`: the corruption of the received messages, already averaged.
+    pub noise: Vec<f32>,
+    /// `[N]`: fraction of the N messages received.
+    pub fraction: Vec<f32>,
+}
+
+impl Reception {
+    /// An empty reception of N agents with d-dimensional messages.
+    pub fn new(n: usize, d: usize) -> Self {
+        Reception { mix: vec![0.0; n * n], noise: vec![0.0; n * d], fraction: vec![0.0; n] }
+    }
+
+    /// Every receiver's context `[N × (d + 1)]` (message mean, fraction received) for the
+    /// messages `[N × d]`.
+    pub fn aggregate(&self, messages: &[f32], out: &mut [f32]) {
+        let n = self.fraction.len();
+        let d = self.noise.len() / n;
+        for (i, ctx) in out.chunks_exact_mut(d + 1).enumerate() {
+            let (mean, count) = ctx.split_at_mut(d);
+            mean.copy_from_slice(&self.noise[i * d..(i + 1) * d]);
+            for (j, &a) in self.mix[i * n..(i + 1) * n].iter().enumerate().filter(|(_, a)| **a > 0.0) {
+                for (m, &u) in mean.iter_mut().zip(&messages[j * d..(j + 1) * d]) {
+                    *m += a * u;
+                }
+            }
+            count[0] = self.fraction[i];
+        }
+    }
+}
+
+/// [`quantise`] on a tensor, with the straight-through gradient (identity; Bengio, Léonard &
+/// Courville 2013), so that a deterministic messenger can be trained through its quantised
+/// messages.
+pub fn quantise_straight_through(x: Tensor<2>, bits: u32) -> Tensor<2> {
+    let levels = ((1u32 << bits) - 1) as f32;
+    let r = MESSAGE_RANGE;
+    let q = ((x.clone().clamp(-r, r) + r) / (2.0 * r) * levels).round() / levels * (2.0 * r) - r;
+    x.clone() + (q - x).detach()
 }
 
 #[cfg(test)]
@@ -111,6 +171,42 @@ mod tests {
         }
         assert_eq!(quantise(10.0, 3), MESSAGE_RANGE);
         assert!((quantise(0.123, 12) - 0.123).abs() < 2.0 * MESSAGE_RANGE / 4095.0);
+    }
+
+    #[test]
+    fn straight_through_quantiser_rounds_forward_and_passes_gradients_back() {
+        use burn::tensor::{Device, TensorData};
+        let device = Device::flex().autodiff();
+        let xs = vec![-4.0f32, -0.3, 0.0, 0.123, 1.7, 2.9];
+        let x = Tensor::<2>::from_data(TensorData::new(xs.clone(), [2, 3]), &device).require_grad();
+        let q = quantise_straight_through(x.clone(), 3);
+        let got: Vec<f32> = q.clone().into_data().convert::<f32>().try_into_vec().unwrap();
+        for (g, x) in got.iter().zip(&xs) {
+            assert!((g - quantise(*x, 3)).abs() < 1e-6, "{g} vs {}", quantise(*x, 3));
+        }
+        let grads = (q * 2.0).sum().backward();
+        let dx: Vec<f32> = x.grad(&grads).unwrap().into_data().convert::<f32>().try_into_vec().unwrap();
+        assert_eq!(dx, vec![2.0; 6]);
+    }
+
+    #[test]
+    fn reception_rebuilds_the_contexts_of_new_messages() {
+        let ch = Channel { drop_prob: 0.4, noise_std: 0.3 };
+        let (n, d) = (3, 2);
+        let msgs: Vec<f32> = (0..n * d).map(|v| v as f32 * 0.5 - 1.0).collect();
+        let mut direct = vec![0.0; n * (d + 1)];
+        let dropped = ch.contexts(&msgs, d, &mut env_rng(5, 2), &mut direct);
+        let mut r = Reception::new(n, d);
+        assert_eq!(ch.transmit(&mut env_rng(5, 2), &mut r), dropped);
+        let mut rebuilt = vec![0.0; n * (d + 1)];
+        r.aggregate(&msgs, &mut rebuilt);
+        for (a, b) in direct.iter().zip(&rebuilt) {
+            assert!((a - b).abs() < 1e-6, "{direct:?} vs {rebuilt:?}");
+        }
+        for i in 0..n {
+            let row = &r.mix[i * n..(i + 1) * n];
+            assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-6 && row[i] > 0.0, "{row:?}");
+        }
     }
 
     #[test]

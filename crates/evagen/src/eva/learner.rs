@@ -11,7 +11,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
-use super::channel::{Channel, quantise};
+use super::channel::{Channel, Reception, quantise, quantise_straight_through};
 use super::config::{CibTarget, EvaConfig};
 use super::denoiser::{DdimSampler, Denoiser, draw_steps_and_noise, noise_prediction_loss};
 use super::latent::{Ema, LatentCritic};
@@ -36,7 +36,8 @@ pub struct EvaStats {
     pub rho: f32,
     /// Belief spread σ̄ (mean over agents of tr Cov of the M samples).
     pub sigma: f32,
-    /// KL(q_ψ(u|o) ‖ N(0, I)) of the messages, nats (the bit-rate proxy).
+    /// KL(q_ψ(u|o) ‖ N(0, I)) of the messages, nats (the bit-rate proxy); 0 without the
+    /// bottleneck, whose messages are deterministic.
     pub kl: f32,
     /// Noise-prediction loss of the denoiser.
     pub diffusion_loss: f32,
@@ -46,18 +47,30 @@ pub struct EvaStats {
     pub belief_error_top: f32,
 }
 
-/// One rollout in the diffusion replay: target latents `[S × d]`, conditions `[S × c]` and
+/// What the channel did to one rollout's samples: each sample's observation `[S × obs_dim]`
+/// (samples are env-major, so sample k's team is rows N·⌊k/N⌋ ..+ N) and its receptions
+/// `mix [S × N]`, `noise [S × msg_dim]`, `fraction [S]` (see [`Reception`]). From these the
+/// condition of any sample can be rebuilt with the current messenger.
+#[derive(Clone, Default)]
+struct Heard {
+    obs: Vec<f32>,
+    mix: Vec<f32>,
+    noise: Vec<f32>,
+    fraction: Vec<f32>,
+}
+
+/// One rollout in the diffusion replay: target latents `[S × d]`, what was heard, and the
 /// sampling weights `[S]`.
 struct Replayed {
     z: Vec<f32>,
-    cond: Vec<f32>,
+    heard: Heard,
     w: Vec<f32>,
 }
 
 /// What perception recorded for each sample of the current rollout.
 struct Record {
     z: Vec<f32>,
-    cond: Vec<f32>,
+    heard: Heard,
     belief: Vec<f32>,
     sigma: Vec<f32>,
 }
@@ -107,15 +120,11 @@ impl EvaGen {
         c.validate(network)?;
         c.check_budget(spec.n_agents)?;
         let cond_dim = spec.obs_dim + Channel::context_dim(c.msg_dim);
-        let beta = match kinds.messages {
-            CibKind::Bottleneck => c.beta,
-            CibKind::Deterministic => 0.0,
-        };
         let d = c.latent_dim;
         Ok(EvaGen {
             denoiser: Denoiser::new(init, d, cond_dim, &c.diffusion())?,
             denoiser_optim: AdamConfig::new().init(),
-            vib: Vib::new(init, spec.obs_dim, 1, &c.vib(network, beta))?,
+            vib: Vib::new(init, spec.obs_dim, 1, &c.vib(network, c.beta))?,
             vib_optim: AdamConfig::new().init(),
             target: Ema::new(encoder, c.ema_tau)?,
             sampler: DdimSampler::new(&c.diffusion())?,
@@ -129,7 +138,12 @@ impl EvaGen {
             replay: VecDeque::new(),
             record: Record {
                 z: vec![0.0; samples * d],
-                cond: vec![0.0; samples * cond_dim],
+                heard: Heard {
+                    obs: vec![0.0; samples * spec.obs_dim],
+                    mix: vec![0.0; samples * spec.n_agents],
+                    noise: vec![0.0; samples * c.msg_dim],
+                    fraction: vec![0.0; samples],
+                },
                 belief: vec![0.0; samples * d],
                 sigma: vec![0.0; samples],
             },
@@ -173,8 +187,12 @@ impl EvaGen {
             .map(|x| quantise(x, self.c.msg_bits))
             .collect();
         let mut contexts = vec![0.0; rows * cd];
+        let mut receptions = Vec::with_capacity(rows / n);
         for (msg, ctx) in messages.chunks_exact(n * md).zip(contexts.chunks_exact_mut(n * cd)) {
-            self.channel.contexts(msg, md, rng, ctx);
+            let mut r = Reception::new(n, md);
+            self.channel.transmit(rng, &mut r);
+            r.aggregate(msg, ctx);
+            receptions.push(r);
         }
         let cw = self.cond_dim();
         let mut cond = Vec::with_capacity(rows * cw);
@@ -184,8 +202,7 @@ impl EvaGen {
         }
         let noise: Vec<f32> = (0..m * rows * d).map(|_| rng.sample(StandardNormal)).collect();
         let noise = Tensor::<2>::from_data(TensorData::new(noise, [m * rows, d]), &self.device);
-        let cond_t =
-            Tensor::<2>::from_data(TensorData::new(cond.clone(), [rows, cw]), &self.device).repeat_dim(0, m);
+        let cond_t = Tensor::<2>::from_data(TensorData::new(cond, [rows, cw]), &self.device).repeat_dim(0, m);
         let samples = host(
             self.sampler.sample(&self.denoiser.valid(), noise, cond_t).expect("shapes are the learner's own"),
         );
@@ -216,7 +233,11 @@ impl EvaGen {
             let e = r / n;
             rec.z[k * d..(k + 1) * d].copy_from_slice(&targets[e * d..(e + 1) * d]);
             rec.belief[k * d..(k + 1) * d].copy_from_slice(&samples[r * d..(r + 1) * d]);
-            rec.cond[k * cw..(k + 1) * cw].copy_from_slice(&cond[r * cw..(r + 1) * cw]);
+            let (i, reception, heard) = (r % n, &receptions[e], &mut rec.heard);
+            heard.obs[k * od..(k + 1) * od].copy_from_slice(&obs[r * od..(r + 1) * od]);
+            heard.mix[k * n..(k + 1) * n].copy_from_slice(&reception.mix[i * n..(i + 1) * n]);
+            heard.noise[k * md..(k + 1) * md].copy_from_slice(&reception.noise[i * md..(i + 1) * md]);
+            heard.fraction[k] = reception.fraction[i];
             let agents = &spread[e * n..(e + 1) * n];
             rec.sigma[k] = agents.iter().sum::<f32>() / n as f32;
         }
@@ -249,22 +270,27 @@ impl EvaGen {
         let (belief_error, belief_error_top) = self.belief_errors(&g);
         self.replay.push_back(Replayed {
             z: self.record.z.clone(),
-            cond: self.record.cond.clone(),
+            heard: self.record.heard.clone(),
             w: w.clone(),
         });
         if self.replay.len() > self.c.replay_rollouts {
             self.replay.pop_front();
         }
         let diffusion_loss = self.train_denoiser()?;
-        let y: Vec<f32> = match self.c.cib_target {
-            CibTarget::Value => rollout.values.clone(),
-            CibTarget::Advantage => rollout.advantages.clone(),
-            CibTarget::Critical => {
-                let mean = mean(&g);
-                g.iter().map(|&v| f32::from(u8::from(v >= mean))).collect()
+        let kl = match self.kinds.messages {
+            CibKind::Bottleneck => {
+                let y: Vec<f32> = match self.c.cib_target {
+                    CibTarget::Value => rollout.values.clone(),
+                    CibTarget::Advantage => rollout.advantages.clone(),
+                    CibTarget::Critical => {
+                        let mean = mean(&g);
+                        g.iter().map(|&v| f32::from(u8::from(v >= mean))).collect()
+                    }
+                };
+                self.train_messenger(&y)?
             }
+            CibKind::Deterministic => 0.0,
         };
-        let kl = self.train_messenger(&y)?;
         let stats = EvaStats {
             g: mean(&g),
             w: mean(&w),
@@ -314,48 +340,65 @@ impl EvaGen {
     }
 
     /// `aux_updates` noise-prediction steps on replay samples drawn ∝ w (Eqs. 13–15); the mean
-    /// loss.
+    /// loss. Conditions are rebuilt from what each sample heard with the current messenger;
+    /// without the bottleneck the loss also trains the messenger, end to end through the
+    /// quantised messages (straight-through), otherwise the messages are constants here.
     fn train_denoiser(&mut self) -> Result<f32, Error> {
-        let (d, cw, b) = (self.c.latent_dim, self.cond_dim(), self.c.aux_batch);
+        let (n, od, md, d, b) = (self.n, self.obs_dim, self.c.msg_dim, self.c.latent_dim, self.c.aux_batch);
         let per = self.replay[0].w.len();
         let all: Vec<f32> = self.replay.iter().flat_map(|r| r.w.iter().copied()).collect();
         let sampler = WeightedSampler::new(&all);
+        let end_to_end = self.kinds.messages == CibKind::Deterministic;
         let mut total = 0.0;
         for _ in 0..self.c.aux_updates {
-            let (mut z, mut cond) = (Vec::with_capacity(b * d), Vec::with_capacity(b * cw));
+            let mut batch = Heard::default();
+            let (mut z, mut team) = (Vec::with_capacity(b * d), Vec::with_capacity(b * n * od));
             for k in sampler.sample_n(b, &mut self.rng) {
                 let (r, i) = (&self.replay[k / per], k % per);
+                let h = &r.heard;
                 z.extend_from_slice(&r.z[i * d..(i + 1) * d]);
-                cond.extend_from_slice(&r.cond[i * cw..(i + 1) * cw]);
+                batch.obs.extend_from_slice(&h.obs[i * od..(i + 1) * od]);
+                team.extend_from_slice(&h.obs[(i / n) * n * od..(i / n + 1) * n * od]);
+                batch.mix.extend_from_slice(&h.mix[i * n..(i + 1) * n]);
+                batch.noise.extend_from_slice(&h.noise[i * md..(i + 1) * md]);
+                batch.fraction.push(h.fraction[i]);
             }
             let (steps, eps) = draw_steps_and_noise(&mut self.rng, b, d, self.c.diffusion_steps);
             let t = |v: Vec<f32>, f: usize| {
-                Tensor::<2>::from_data(TensorData::new(v, [b, f]), &self.train_device)
+                let rows = v.len() / f;
+                Tensor::<2>::from_data(TensorData::new(v, [rows, f]), &self.train_device)
             };
-            let loss = noise_prediction_loss(&self.denoiser, t(z, d), t(cond, cw), &steps, t(eps, d))?;
+            let messages = quantise_straight_through(self.vib.encode(t(team, od)).mean, self.c.msg_bits);
+            let messages = if end_to_end { messages } else { messages.detach() };
+            let mix = t(batch.mix, n).reshape([b, 1, n]);
+            let context = mix.matmul(messages.reshape([b, n, md])).reshape([b, md]) + t(batch.noise, md);
+            let cond = Tensor::cat(vec![t(batch.obs, od), context, t(batch.fraction, 1)], 1);
+            let loss = noise_prediction_loss(&self.denoiser, t(z, d), cond, &steps, t(eps, d))?;
             total += loss.clone().into_scalar::<f32>();
-            let grads = GradientsParams::from_grads(loss.backward(), &self.denoiser);
-            self.denoiser = self.denoiser_optim.step(self.c.aux_lr, self.denoiser.clone(), grads);
+            let mut grads = loss.backward();
+            let denoiser_grads = GradientsParams::from_module(&mut grads, &self.denoiser);
+            self.denoiser = self.denoiser_optim.step(self.c.aux_lr, self.denoiser.clone(), denoiser_grads);
+            if end_to_end {
+                let vib_grads = GradientsParams::from_module(&mut grads, &self.vib);
+                self.vib = self.vib_optim.step(self.c.aux_lr, self.vib.clone(), vib_grads);
+            }
         }
         Ok(total / self.c.aux_updates as f32)
     }
 
     /// `aux_updates` CIB steps (Eq. 19) on uniform rollout samples with targets `y`; the mean
-    /// KL. Without the bottleneck the message is the encoder's mean (no sampling noise, β = 0).
+    /// KL. Only with the bottleneck: without it the messenger has no value target.
     fn train_messenger(&mut self, y: &[f32]) -> Result<f32, Error> {
-        let (od, cw, md, b) = (self.obs_dim, self.cond_dim(), self.c.msg_dim, self.c.aux_batch);
+        let (od, md, b) = (self.obs_dim, self.c.msg_dim, self.c.aux_batch);
         let mut total = 0.0;
         for _ in 0..self.c.aux_updates {
             let (mut obs, mut target) = (Vec::with_capacity(b * od), Vec::with_capacity(b));
             for _ in 0..b {
                 let i = self.rng.random_range(0..y.len());
-                obs.extend_from_slice(&self.record.cond[i * cw..i * cw + od]);
+                obs.extend_from_slice(&self.record.heard.obs[i * od..(i + 1) * od]);
                 target.push(y[i]);
             }
-            let eps: Vec<f32> = match self.kinds.messages {
-                CibKind::Bottleneck => (0..b * md).map(|_| self.rng.sample(StandardNormal)).collect(),
-                CibKind::Deterministic => vec![0.0; b * md],
-            };
+            let eps: Vec<f32> = (0..b * md).map(|_| self.rng.sample(StandardNormal)).collect();
             let t = |v: Vec<f32>, f: usize| {
                 Tensor::<2>::from_data(TensorData::new(v, [b, f]), &self.train_device)
             };
@@ -415,6 +458,40 @@ mod tests {
         assert!(rho.iter().any(|&r| (r - 1.0).abs() > 1e-3), "{rho:?}");
         let ablated = learner("eva-gen-wo-rsr");
         assert_eq!(ablated.rectification_weights(&ablated.sampling_weights(&G)), vec![1.0; 8]);
+    }
+
+    /// The messenger's outputs on a fixed observation and a fixed message: (encoder mean,
+    /// decoder mean).
+    fn messenger_outputs(l: &EvaGen) -> (Vec<f32>, Vec<f32>) {
+        let obs = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, -0.2, 0.9], [1, 3]), &l.train_device);
+        let u = Tensor::<2>::from_data(
+            TensorData::new(vec![0.5f32; l.c.msg_dim], [1, l.c.msg_dim]),
+            &l.train_device,
+        );
+        (host(l.vib.encode(obs).mean), host(l.vib.decode(u)))
+    }
+
+    #[test]
+    fn only_without_cib_does_the_diffusion_loss_train_the_messenger() {
+        for (algo, moves) in [("eva-gen", false), ("eva-gen-wo-cib", true)] {
+            let mut l = learner(algo);
+            let (s, md) = (8, l.c.msg_dim);
+            l.replay.push_back(Replayed {
+                z: (0..s * 4).map(|v| (v as f32 * 0.37).sin()).collect(),
+                heard: Heard {
+                    obs: (0..s * 3).map(|v| (v as f32 * 0.11).cos()).collect(),
+                    mix: vec![0.5; s * 2],
+                    noise: vec![0.0; s * md],
+                    fraction: vec![1.0; s],
+                },
+                w: vec![1.0; s],
+            });
+            let (enc, dec) = messenger_outputs(&l);
+            l.train_denoiser().unwrap();
+            let (enc2, dec2) = messenger_outputs(&l);
+            assert_eq!(enc != enc2, moves, "{algo}: encoder moved = {}", enc != enc2);
+            assert_eq!(dec, dec2, "{algo}: the decoder has no part in the diffusion loss");
+        }
     }
 
     #[test]
