@@ -1,8 +1,10 @@
 //! Checkpoint files: a JSON header (config, counters, RNG and normaliser state), the model's
-//! burnpack record and the optimizer's record, with a checksum, written atomically.
+//! burnpack record, the optimizer's record and, for EVA-Gen runs, its learner's state, with a
+//! checksum, written atomically.
 //!
-//! Layout: `EVGNCKPT` · u32 format · (u64 length · bytes) × 3 (header, model, optimizer) ·
-//! u64 FNV-1a checksum of everything before it. All integers little-endian.
+//! Layout: `EVGNCKPT` · u32 format · sections (header, model, optimizer[, eva]) · u64 FNV-1a
+//! checksum of everything before it, where sections = u32 count · (u64 length · bytes) × count.
+//! All integers little-endian. [`pack`] / [`unpack`] also nest sections inside one part.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -11,14 +13,14 @@ use crate::error::Error;
 
 const MAGIC: &[u8; 8] = b"EVGNCKPT";
 /// Version of the file layout; bump on any change.
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
 
 /// FNV-1a, 64 bit (Fowler, Noll, Vo).
 fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
 }
 
-/// The three parts of a checkpoint.
+/// The parts of a checkpoint.
 #[derive(Debug)]
 pub struct Parts {
     /// JSON header.
@@ -27,18 +29,64 @@ pub struct Parts {
     pub model: Vec<u8>,
     /// Optimizer record.
     pub optimizer: Vec<u8>,
+    /// EVA-Gen's learner (EVA-Gen runs only).
+    pub eva: Option<Vec<u8>>,
+}
+
+/// Length-prefixed sections: u32 count · (u64 length · bytes) × count.
+pub fn pack(sections: &[&[u8]]) -> Vec<u8> {
+    let mut buf = Vec::with_capacity(sections.iter().map(|s| s.len() + 8).sum::<usize>() + 4);
+    buf.extend_from_slice(&(sections.len() as u32).to_le_bytes());
+    for s in sections {
+        buf.extend_from_slice(&(s.len() as u64).to_le_bytes());
+        buf.extend_from_slice(s);
+    }
+    buf
+}
+
+/// The sections of a [`pack`]ed buffer, which must hold nothing else.
+pub fn unpack(mut buf: &[u8]) -> Result<Vec<&[u8]>, String> {
+    let mut take = |n: usize| -> Result<&[u8], String> {
+        if buf.len() < n {
+            return Err("truncated".into());
+        }
+        let (head, tail) = buf.split_at(n);
+        buf = tail;
+        Ok(head)
+    };
+    let count = u32::from_le_bytes(take(4)?.try_into().expect("4 bytes"));
+    let mut sections = Vec::with_capacity(count.min(64) as usize);
+    for _ in 0..count {
+        let len = u64::from_le_bytes(take(8)?.try_into().expect("8 bytes"));
+        sections.push(take(usize::try_from(len).map_err(|_| "section too long")?)?);
+    }
+    if !buf.is_empty() {
+        return Err(format!("{} trailing bytes", buf.len()));
+    }
+    Ok(sections)
+}
+
+/// `f32` values as little-endian bytes.
+pub fn f32_bytes(values: &[f32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// The `f32` values of [`f32_bytes`].
+pub fn f32s(bytes: &[u8]) -> Result<Vec<f32>, String> {
+    if !bytes.len().is_multiple_of(4) {
+        return Err(format!("{} bytes is not a whole number of f32s", bytes.len()));
+    }
+    Ok(bytes.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().expect("4 bytes"))).collect())
 }
 
 /// Writes `parts` to `path` through a temporary file and a rename, so a crash never leaves a
 /// partial checkpoint under the final name.
 pub fn write(path: &Path, parts: &Parts) -> Result<(), Error> {
-    let mut buf = Vec::with_capacity(parts.header.len() + parts.model.len() + parts.optimizer.len() + 48);
-    buf.extend_from_slice(MAGIC);
+    let mut sections = vec![&parts.header[..], &parts.model[..], &parts.optimizer[..]];
+    sections.extend(parts.eva.as_deref());
+    let mut buf = MAGIC.to_vec();
     buf.extend_from_slice(&FORMAT.to_le_bytes());
-    for part in [&parts.header, &parts.model, &parts.optimizer] {
-        buf.extend_from_slice(&(part.len() as u64).to_le_bytes());
-        buf.extend_from_slice(part);
-    }
+    buf.extend_from_slice(&pack(&sections));
     let sum = fnv1a(&buf);
     buf.extend_from_slice(&sum.to_le_bytes());
     let tmp = temp_path(path);
@@ -70,21 +118,16 @@ pub fn read(path: &Path) -> Result<Parts, Error> {
     if format != FORMAT {
         return Err(bad(&format!("format {format}, this build reads format {FORMAT}")));
     }
-    let mut rest = &body[12..];
-    let mut take = || -> Result<Vec<u8>, Error> {
-        if rest.len() < 8 {
-            return Err(bad("truncated"));
-        }
-        let (len, tail) = rest.split_at(8);
-        let len = u64::from_le_bytes(len.try_into().expect("8 bytes")) as usize;
-        if tail.len() < len {
-            return Err(bad("truncated"));
-        }
-        let (part, tail) = tail.split_at(len);
-        rest = tail;
-        Ok(part.to_vec())
-    };
-    Ok(Parts { header: take()?, model: take()?, optimizer: take()? })
+    let sections = unpack(&body[12..]).map_err(|e| bad(&e))?;
+    match sections[..] {
+        [header, model, optimizer] | [header, model, optimizer, _] => Ok(Parts {
+            header: header.to_vec(),
+            model: model.to_vec(),
+            optimizer: optimizer.to_vec(),
+            eva: sections.get(3).map(|e| e.to_vec()),
+        }),
+        _ => Err(bad(&format!("{} sections, expected 3 or 4", sections.len()))),
+    }
 }
 
 #[cfg(test)]
@@ -96,11 +139,22 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("evagen-ckpt-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.ckpt");
-        let parts = Parts { header: b"{}".to_vec(), model: vec![1, 2, 3], optimizer: vec![9; 100] };
-        write(&path, &parts).unwrap();
-        assert!(!temp_path(&path).exists());
-        let back = read(&path).unwrap();
-        assert_eq!((back.header, back.model, back.optimizer), (parts.header, parts.model, parts.optimizer));
+        for eva in [None, Some(vec![7; 9])] {
+            let parts = Parts {
+                header: b"{}".to_vec(),
+                model: vec![1, 2, 3],
+                optimizer: vec![9; 100],
+                eva: eva.clone(),
+            };
+            write(&path, &parts).unwrap();
+            assert!(!temp_path(&path).exists());
+            let back = read(&path).unwrap();
+            assert_eq!(
+                (back.header, back.model, back.optimizer),
+                (parts.header, parts.model, parts.optimizer)
+            );
+            assert_eq!(back.eva, eva);
+        }
         let mut bytes = std::fs::read(&path).unwrap();
         bytes[20] ^= 1;
         std::fs::write(&path, &bytes).unwrap();
@@ -108,5 +162,16 @@ mod tests {
         std::fs::write(&path, b"hello").unwrap();
         assert!(read(&path).unwrap_err().to_string().contains("magic"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn sections_and_floats_round_trip_and_truncation_is_an_error() {
+        let packed = pack(&[b"ab", b"", &f32_bytes(&[1.5, -2.0])]);
+        let back = unpack(&packed).unwrap();
+        assert_eq!((back[0], back[1]), (&b"ab"[..], &b""[..]));
+        assert_eq!(f32s(back[2]).unwrap(), vec![1.5, -2.0]);
+        assert!(unpack(&packed[..packed.len() - 1]).unwrap_err().contains("truncated"));
+        assert!(unpack(&[packed.clone(), vec![0]].concat()).unwrap_err().contains("trailing"));
+        assert!(f32s(&[0; 5]).is_err());
     }
 }

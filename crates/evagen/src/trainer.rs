@@ -787,7 +787,8 @@ impl Trainer {
         Ok(EpisodeSummary::of(&results, self.metric_names).expect("at least one episode"))
     }
 
-    /// Writes a checkpoint of the learner (model, optimizer, value normaliser, RNG, counters).
+    /// Writes a checkpoint of the learner (model, optimizer, value normaliser, RNG, counters,
+    /// and EVA-Gen's learner).
     pub fn save(&self, path: &std::path::Path) -> Result<(), Error> {
         let fail = |what: &str, e: &dyn std::fmt::Display| Error::Checkpoint {
             path: path.to_path_buf(),
@@ -809,6 +810,12 @@ impl Trainer {
                 header: serde_json::to_vec(&header).map_err(|e| fail("header", &e))?,
                 model: model.to_vec(),
                 optimizer: optimizer.to_vec(),
+                eva: self
+                    .eva
+                    .as_ref()
+                    .map(EvaGen::to_bytes)
+                    .transpose()
+                    .map_err(|e| fail("EVA-Gen learner", &e))?,
             },
         )
     }
@@ -830,12 +837,6 @@ impl Trainer {
                 config.to_toml()
             )));
         }
-        if Recipe::by_name(&config.algo)?.eva.is_some() {
-            return Err(bad(format!(
-                "`{}` runs cannot be resumed: a checkpoint holds the PPO model (latent critic included), its optimizer and the RNG, but not EVA-Gen's denoiser, messenger, EMA target encoder, their optimizers or the diffusion replay; start the run afresh",
-                config.algo
-            )));
-        }
         let mut t = Self::build(config.clone(), factory, header.env_steps)?;
         let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(parts.model))
             .map_err(|e| bad(format!("unreadable model: {e}")))?;
@@ -849,6 +850,10 @@ impl Trainer {
             .clone()
             .from_bytes(Bytes::from_bytes_vec(parts.optimizer))
             .map_err(|e| bad(format!("unreadable optimizer state: {e}")))?;
+        if let Some(eva) = &mut t.eva {
+            let bytes = parts.eva.ok_or_else(|| bad("it holds no EVA-Gen learner state".into()))?;
+            eva.restore(&bytes).map_err(|e| bad(format!("unreadable EVA-Gen learner state: {e}")))?;
+        }
         t.rng = header.rng;
         t.value_norm = header.value_norm;
         t.iteration = header.iteration;

@@ -1,5 +1,5 @@
 //! EVA-Gen wired into the trainer: the bit budget is a config error naming the numbers, ρ ≡ 1
-//! without RSR (and not otherwise), resuming an EVA-Gen run is refused, `train.csv` carries the
+//! without RSR (and not otherwise), an EVA-Gen run resumes exactly, `train.csv` carries the
 //! EVA-Gen means, and the belief improves with training.
 
 mod common;
@@ -44,16 +44,41 @@ fn rho_is_one_without_rsr_and_varies_with_it() {
     assert!(weights("eva-gen-wo-rsr").iter().all(|&r| r == 1.0));
 }
 
+/// Kill an EVA-Gen run after its first checkpoint and resume it: the logs must be exactly
+/// those of the uninterrupted run (denoiser, messenger, EMA target, their optimizers, the
+/// replay and the learner's stream all come back), for every recipe.
 #[test]
-fn eva_gen_runs_cannot_be_resumed() {
-    let c = config("eva-gen", &[]);
-    let mut t = Trainer::new(c.clone(), common::corridor(false)).unwrap();
-    t.iterate().unwrap();
-    let path = std::env::temp_dir().join(format!("evagen-eva-{}.ckpt", std::process::id()));
-    t.save(&path).unwrap();
-    let err = Trainer::load(&path, &c, common::corridor(false)).err().expect("refused").to_string();
-    std::fs::remove_file(&path).unwrap();
-    assert!(err.contains("cannot be resumed") && err.contains("denoiser"), "{err}");
+fn eva_gen_runs_resume_exactly_from_a_checkpoint() {
+    use evagen::run::{self, RunOptions, Silent};
+    let opts = RunOptions {
+        command: "test".into(),
+        stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    };
+    let read = |p: std::path::PathBuf| std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{p:?}: {e}"));
+    for algo in ["eva-gen", "eva-gen-wo-cib"] {
+        let mut c = config(
+            algo,
+            &[
+                "steps=160",
+                "eval_interval=40",
+                "eval_episodes=2",
+                "checkpoint_interval=80",
+                "eva.drop_prob=0.3",
+            ],
+        );
+        c.env = "pass/CRB".into();
+        let root = std::env::temp_dir().join(format!("evagen-eva-resume-{}-{algo}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let whole = run::train(c.clone(), &root.join("a"), &opts, &mut Silent).unwrap();
+        let killed = run::train(c, &root.join("b"), &opts, &mut Silent).unwrap();
+        std::fs::remove_file(killed.dir.join("checkpoints/step000000000160.ckpt")).unwrap();
+        std::fs::remove_file(killed.dir.join("summary.json")).unwrap();
+        run::resume(&killed.dir, None, &opts, &mut Silent).unwrap();
+        for f in ["train.csv", "eval.csv"] {
+            assert_eq!(read(whole.dir.join(f)), read(killed.dir.join(f)), "{algo}: {f} differs after resume");
+        }
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }
 
 #[test]

@@ -96,6 +96,11 @@ impl<M: Module> Ema<M> {
         &self.target
     }
 
+    /// Replaces the averaged module (restoring a checkpoint).
+    pub fn set_target(&mut self, target: M) {
+        self.target = target;
+    }
+
     /// target ← (1 − τ)·target + τ·online, parameter by parameter.
     ///
     /// `online` must be the module this EMA was made from (or one with the same parameter ids);

@@ -7,7 +7,8 @@ use std::collections::VecDeque;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
@@ -18,6 +19,7 @@ use super::latent::{Ema, LatentCritic};
 use super::rectification::{Rectification, belief_spread};
 use super::vib::Vib;
 use super::weighted::{WeightedSampler, sensitivity_weights};
+use crate::checkpoint::{f32_bytes, f32s, pack, unpack};
 use crate::components::write_one_hot;
 use crate::envs::{EnvRng, EnvSpec};
 use crate::error::Error;
@@ -154,6 +156,85 @@ impl EvaGen {
             kinds,
             c: c.clone(),
         })
+    }
+
+    /// The learner's state for a checkpoint: its random stream, denoiser and messenger with
+    /// their optimizers, the EMA target encoder and the diffusion replay.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
+        let record = |r: ModuleRecord| r.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
+        let optim = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
+        let replay: Vec<Vec<u8>> = self
+            .replay
+            .iter()
+            .map(|r| {
+                let h = &r.heard;
+                let fields = [&r.z, &h.obs, &h.mix, &h.noise, &h.fraction, &r.w].map(|v| f32_bytes(v));
+                pack(&fields.each_ref().map(|f| &f[..]))
+            })
+            .collect();
+        let sections = [
+            serde_json::to_vec(&self.rng).map_err(|e| e.to_string())?,
+            record(self.denoiser.clone().into_record())?,
+            optim(&self.denoiser_optim)?,
+            record(self.vib.clone().into_record())?,
+            optim(&self.vib_optim)?,
+            record(self.target.target().clone().into_record())?,
+            pack(&replay.iter().map(|r| &r[..]).collect::<Vec<_>>()),
+        ];
+        Ok(pack(&sections.each_ref().map(|s| &s[..])))
+    }
+
+    /// Restores the state of [`Self::to_bytes`] into a learner built from the same config.
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let [rng, denoiser, denoiser_optim, vib, vib_optim, target, replay] = unpack(bytes)?[..] else {
+            return Err("expected 7 sections".into());
+        };
+        let record = |b: &[u8], what: &str| {
+            ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
+        };
+        let fits =
+            |what: &'static str| move |e: burn::store::RecordError| format!("{what} does not fit: {e}");
+        self.rng = serde_json::from_slice(rng).map_err(|e| format!("random stream: {e}"))?;
+        self.denoiser =
+            self.denoiser.clone().try_load_record(record(denoiser, "denoiser")?).map_err(fits("denoiser"))?;
+        self.denoiser_optim = self
+            .denoiser_optim
+            .clone()
+            .from_bytes(Bytes::from_bytes_vec(denoiser_optim.to_vec()))
+            .map_err(|e| format!("denoiser optimizer: {e}"))?;
+        self.vib = self.vib.clone().try_load_record(record(vib, "messenger")?).map_err(fits("messenger"))?;
+        self.vib_optim = self
+            .vib_optim
+            .clone()
+            .from_bytes(Bytes::from_bytes_vec(vib_optim.to_vec()))
+            .map_err(|e| format!("messenger optimizer: {e}"))?;
+        let target = self
+            .target
+            .target()
+            .clone()
+            .try_load_record(record(target, "target encoder")?)
+            .map_err(fits("target encoder"))?;
+        self.target.set_target(target);
+        let r = &self.record;
+        let want = [
+            r.z.len(),
+            r.heard.obs.len(),
+            r.heard.mix.len(),
+            r.heard.noise.len(),
+            r.sigma.len(),
+            r.sigma.len(),
+        ];
+        self.replay.clear();
+        for rollout in unpack(replay)? {
+            let fields = unpack(rollout)?.into_iter().map(f32s).collect::<Result<Vec<_>, _>>()?;
+            let lens: Vec<usize> = fields.iter().map(Vec::len).collect();
+            if lens != want {
+                return Err(format!("replay rollout of sizes {lens:?}, this config has {want:?}"));
+            }
+            let [z, obs, mix, noise, fraction, w] = <[Vec<f32>; 6]>::try_from(fields).expect("six fields");
+            self.replay.push_back(Replayed { z, heard: Heard { obs, mix, noise, fraction }, w });
+        }
+        Ok(())
     }
 
     /// The DDIM sampler's matmul FLOPs per decision, one agent's belief sample (C_comp).
