@@ -9,6 +9,12 @@ mod train;
 use clap::{Parser, Subcommand};
 
 /// Decentralised multi-agent RL under partial observation: EVA-Gen and its baselines.
+/// mimalloc keeps freed pages for reuse: with the system allocator a third of training time
+/// went to page faults from the tensor backend's large short-lived buffers (perf, this repo's
+/// `bench train`; results/ppo_gridworld.md).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(name = "evagen", version, about)]
 struct Cli {

@@ -41,6 +41,8 @@ pub struct EvaConfig {
     pub latent_dim: usize,
     /// EMA rate τ of the target encoder (one update per PPO minibatch step).
     pub ema_tau: f64,
+    /// Hidden layers of the critic head V_ω(z) (φ has the run's `network.layers`).
+    pub head_layers: usize,
     /// Diffusion training steps K.
     pub diffusion_steps: usize,
     /// DDIM steps K' per decision.
@@ -96,6 +98,7 @@ impl Default for EvaConfig {
         EvaConfig {
             latent_dim: 32,
             ema_tau: 0.005,
+            head_layers: 1,
             diffusion_steps: 100,
             ddim_steps: 5,
             step_embed: 32,
@@ -183,7 +186,12 @@ impl EvaConfig {
 
     /// The latent encoder and critic head: the run's network shape, fed forward.
     pub fn latent(&self, network: &NetConfig) -> LatentConfig {
-        LatentConfig { dim: self.latent_dim, ema_tau: self.ema_tau, net: network.clone() }
+        LatentConfig {
+            dim: self.latent_dim,
+            ema_tau: self.ema_tau,
+            head_layers: self.head_layers,
+            net: network.clone(),
+        }
     }
 
     /// The Backward Flow denoiser.

@@ -21,21 +21,29 @@ pub struct LatentConfig {
     pub dim: usize,
     /// EMA rate τ of the target encoder: target ← (1 − τ)·target + τ·online.
     pub ema_tau: f64,
-    /// Hidden layers of both φ and V_ω.
+    /// Hidden layers of V_ω (at least 1: a linear head would make ∇z V, so g, constant).
+    pub head_layers: usize,
+    /// Hidden layers and width of φ; V_ω has the same width.
     pub net: NetConfig,
 }
 
 impl Default for LatentConfig {
-    /// d = 32, τ = 0.005 (method.md), the default network shape.
+    /// d = 32, τ = 0.005 (method.md), a one-layer head, the default network shape.
     fn default() -> Self {
-        LatentConfig { dim: 32, ema_tau: 0.005, net: NetConfig::default() }
+        LatentConfig { dim: 32, ema_tau: 0.005, head_layers: 1, net: NetConfig::default() }
     }
 }
 
 impl LatentConfig {
-    /// Checks d ≥ 1, τ ∈ (0, 1] and a feed-forward network.
+    /// Checks d ≥ 1, τ ∈ (0, 1], a hidden head layer and a feed-forward network.
     pub fn validate(&self) -> Result<(), Error> {
         check(self.dim >= 1, "eva.latent_dim", self.dim, "must be at least 1")?;
+        check(
+            self.head_layers >= 1,
+            "eva.head_layers",
+            self.head_layers,
+            "must be at least 1 (a linear V_ω has a constant gradient, so g(z) would carry no information)",
+        )?;
         check(self.ema_tau > 0.0 && self.ema_tau <= 1.0, "eva.ema_tau", self.ema_tau, "must be in (0, 1]")?;
         check(!self.net.gru, "eva.latent.gru", self.net.gru, "the latent encoder is feed-forward")
     }
@@ -61,7 +69,14 @@ impl LatentCritic {
         check(state_dim >= 1, "state_dim", state_dim, "must be at least 1")?;
         Ok(LatentCritic {
             encoder: Net::new(init, 1, state_dim, c.dim, 1.0, &c.net),
-            head: Net::new(init, 1, c.dim, 1, 1.0, &NetConfig { input_norm: false, ..c.net.clone() }),
+            head: Net::new(
+                init,
+                1,
+                c.dim,
+                1,
+                1.0,
+                &NetConfig { input_norm: false, layers: c.head_layers, ..c.net.clone() },
+            ),
         })
     }
 
@@ -187,6 +202,8 @@ mod tests {
         assert!(matches!(bad.validate(), Err(Error::InvalidValue { key, .. }) if key == "eva.ema_tau"));
         let bad = LatentConfig { dim: 0, ..LatentConfig::default() };
         assert!(bad.validate().is_err());
+        let bad = LatentConfig { head_layers: 0, ..LatentConfig::default() };
+        assert!(matches!(bad.validate(), Err(Error::InvalidValue { key, .. }) if key == "eva.head_layers"));
     }
 
     #[test]
