@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evagen::Config;
 use evagen::run::{self, Observer, Progress, RunOptions};
+use evagen::{Config, EvalPolicy};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Options shared by `train` and `bench train` that resolve a config.
@@ -145,6 +145,9 @@ pub struct EvalArgs {
     /// Episodes (default: the run's eval_episodes).
     #[arg(long)]
     episodes: Option<usize>,
+    /// Sample actions from the policy instead of the run's `eval_policy` (greedy by default).
+    #[arg(long)]
+    sample: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -152,13 +155,19 @@ pub struct EvalArgs {
 
 /// Runs `evagen eval`.
 pub fn run_eval(args: &EvalArgs) -> Result<()> {
-    let (env_steps, e) = run::evaluate(&args.run, args.episodes)
+    let policy = args.sample.then_some(EvalPolicy::Sample);
+    let (env_steps, policy, e) = run::evaluate(&args.run, args.episodes, policy)
         .with_context(|| format!("evaluating {}", args.run.display()))?;
     if args.json {
-        let value = serde_json::json!({ "run": args.run, "env_steps": env_steps, "eval": e });
+        let value = serde_json::json!({ "run": args.run, "env_steps": env_steps, "policy": policy.name(), "eval": e });
         println!("{}", serde_json::to_string_pretty(&value)?);
     } else {
-        println!("{} at {env_steps} env steps, {} greedy episodes", args.run.display(), e.episodes);
+        println!(
+            "{} at {env_steps} env steps, {} {} episodes",
+            args.run.display(),
+            e.episodes,
+            policy.name()
+        );
         println!("  eval/success_rate  {:.4}", e.success_rate);
         println!("  eval/return        {:.4}", e.mean_return);
         println!("  eval/length        {:.2}", e.mean_length);

@@ -15,6 +15,27 @@ use crate::nn::NetConfig;
 use crate::ppo::loss::ValueLoss;
 use crate::recipe::Recipe;
 
+/// How evaluation episodes choose actions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EvalPolicy {
+    /// The most probable action (MAPPO's and MACE's evaluation).
+    Greedy,
+    /// An action sampled from the policy, from a fixed per-evaluation random stream (for
+    /// policies that randomise on purpose, such as EVA-Gen acting on sampled beliefs).
+    Sample,
+}
+
+impl EvalPolicy {
+    /// The config spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            EvalPolicy::Greedy => "greedy",
+            EvalPolicy::Sample => "sample",
+        }
+    }
+}
+
 /// PPO hyperparameters (defaults: MAPPO, specs.md §4.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -92,10 +113,12 @@ pub struct Config {
     pub n_envs: usize,
     /// Steps per env per rollout T.
     pub rollout_len: usize,
-    /// Greedy evaluation every this many env steps.
+    /// Evaluation every this many env steps.
     pub eval_interval: u64,
     /// Episodes per evaluation.
     pub eval_episodes: usize,
+    /// How evaluation acts.
+    pub eval_policy: EvalPolicy,
     /// Checkpoint (and env re-seeding) every this many env steps.
     pub checkpoint_interval: u64,
     /// Worker threads of the tensor backend.
@@ -121,6 +144,7 @@ impl Default for Config {
             rollout_len: 100,
             eval_interval: 100_000,
             eval_episodes: 32,
+            eval_policy: EvalPolicy::Greedy,
             checkpoint_interval: 500_000,
             threads: 1,
             device: "flex".into(),

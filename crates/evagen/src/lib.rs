@@ -26,7 +26,7 @@ pub mod recipe;
 pub mod run;
 pub mod trainer;
 
-pub use config::Config;
+pub use config::{Config, EvalPolicy};
 pub use error::Error;
 pub use recipe::{RECIPES, Recipe};
 pub use trainer::Trainer;

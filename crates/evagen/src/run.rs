@@ -17,7 +17,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use serde::Serialize;
 use serde_json::{Value, json};
 
-use crate::config::Config;
+use crate::config::{Config, EvalPolicy};
 use crate::error::Error;
 use crate::trainer::{EpisodeSummary, IterStats, Trainer, registry_factory};
 
@@ -369,9 +369,15 @@ pub fn resume(
     drive(trainer, dir.to_path_buf(), opts, observer)
 }
 
-/// Greedy evaluation of the newest checkpoint of the run in `dir`.
-pub fn evaluate(dir: &Path, episodes: Option<usize>) -> Result<(u64, EpisodeSummary), Error> {
-    let config = read_run_config(dir)?;
+/// Evaluation of the newest checkpoint of the run in `dir`, acting by `policy` (default: the
+/// run's `eval_policy`): its env steps, the policy used and the summary.
+pub fn evaluate(
+    dir: &Path,
+    episodes: Option<usize>,
+    policy: Option<EvalPolicy>,
+) -> Result<(u64, EvalPolicy, EpisodeSummary), Error> {
+    let mut config = read_run_config(dir)?;
+    config.eval_policy = policy.unwrap_or(config.eval_policy);
     let episodes = episodes.unwrap_or(config.eval_episodes);
     if episodes == 0 {
         return Err(Error::InvalidValue {
@@ -382,7 +388,7 @@ pub fn evaluate(dir: &Path, episodes: Option<usize>) -> Result<(u64, EpisodeSumm
     }
     let ckpt = latest_checkpoint(dir)?;
     let mut trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env))?;
-    Ok((trainer.env_steps(), trainer.evaluate(episodes)?))
+    Ok((trainer.env_steps(), config.eval_policy, trainer.evaluate(episodes)?))
 }
 
 fn crossed(before: u64, after: u64, interval: u64) -> bool {

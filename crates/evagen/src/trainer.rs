@@ -1,4 +1,4 @@
-//! One run's learner: rollouts on a [`VecEnv`], PPO updates, greedy evaluation and the state a
+//! One run's learner: rollouts on a [`VecEnv`], PPO updates, evaluation and the state a
 //! checkpoint holds.
 //!
 //! Random streams, all derived from the run seed ([`derive_seed`]): network initialisation,
@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint;
 use crate::components::{Components, write_one_hot};
-use crate::config::Config;
+use crate::config::{Config, EvalPolicy};
 use crate::envs::{
     EnvError, EnvRng, EnvSpec, EpisodeMetrics, FinishedEpisode, MultiAgentEnv, VecEnv, derive_seed, make_env,
 };
@@ -49,6 +49,7 @@ const TRAIN_STREAM: u64 = 2;
 const ENV_STREAM: u64 = 3;
 const EVAL_STREAM: u64 = 4;
 const EVA_STREAM: u64 = 5;
+const EVAL_ACTION_STREAM: u64 = 6;
 
 /// The tensor device called `name` (`flex`; `cuda` and `wgpu` with those cargo features).
 pub fn device(name: &str) -> Result<Device, Error> {
@@ -728,8 +729,9 @@ impl Trainer {
         })
     }
 
-    /// Greedy evaluation: one episode in each of `episodes` envs seeded from the run seed (the
-    /// same episodes at every call).
+    /// Evaluation under the config's `eval_policy` (greedy by default): one episode in each of
+    /// `episodes` envs seeded from the run seed (the same episodes, and with `sample` the same
+    /// action draws, at every call).
     pub fn evaluate(&mut self, episodes: usize) -> Result<EpisodeSummary, Error> {
         let model = self.model.valid();
         let envs = (0..episodes).map(|_| (self.factory)()).collect::<Result<Vec<_>, _>>()?;
@@ -744,6 +746,10 @@ impl Trainer {
         let mut results: Vec<Option<EpisodeMetrics>> = vec![None; episodes];
         let mut noise =
             EnvRng::seed_from_u64(derive_seed(derive_seed(self.config.seed, EVAL_STREAM), EVA_STREAM));
+        let mut act_rng = EnvRng::seed_from_u64(derive_seed(
+            derive_seed(self.config.seed, EVAL_STREAM),
+            EVAL_ACTION_STREAM,
+        ));
         let mut done = vec![false; episodes];
         while results.iter().any(Option::is_none) {
             match &mut self.eva {
@@ -770,7 +776,10 @@ impl Trainer {
                     let row = (i * episodes + e) * a;
                     let k = (e * n + i) * a;
                     masked_log_softmax(&logits[row..row + a], &venv.avail()[k..k + a], &mut log_probs);
-                    actions[e * n + i] = greedy(&log_probs);
+                    actions[e * n + i] = match self.config.eval_policy {
+                        EvalPolicy::Greedy => greedy(&log_probs),
+                        EvalPolicy::Sample => sample(&log_probs, &mut act_rng).0,
+                    };
                 }
             }
             done.fill(false);
@@ -821,7 +830,7 @@ impl Trainer {
     }
 
     /// Restores a learner from a checkpoint. The checkpoint's config must equal `config` in
-    /// everything but `steps` (the budget may be extended); the envs restart from the seeds of
+    /// everything but `steps` (the budget may be extended) and `eval_policy`; the envs restart from the seeds of
     /// the checkpoint's env-step count.
     pub fn load(path: &std::path::Path, config: &Config, factory: EnvFactory) -> Result<Trainer, Error> {
         let bad = |reason: String| Error::Checkpoint { path: path.to_path_buf(), reason };
@@ -830,6 +839,7 @@ impl Trainer {
             serde_json::from_slice(&parts.header).map_err(|e| bad(format!("unreadable header: {e}")))?;
         let mut saved = header.config.clone();
         saved.steps = config.steps;
+        saved.eval_policy = config.eval_policy;
         if &saved != config {
             return Err(bad(format!(
                 "it was written by a run with a different config:\n--- checkpoint\n{}--- run\n{}",

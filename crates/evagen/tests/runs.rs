@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use evagen::run::{self, RunOptions, Silent, Status};
-use evagen::{Config, Error, Trainer};
+use evagen::{Config, Error, EvalPolicy, Trainer};
 
 /// A tiny Pass/CRB run: 100 env steps per iteration, 6 iterations, checkpoints at 300 and 600.
 fn config(seed: u64) -> Config {
@@ -81,8 +81,8 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     assert_eq!(meta["resumes"][0]["from_env_steps"], 300);
 
     // Evaluating the finished run reproduces its last evaluation.
-    let (steps, e) = run::evaluate(&ra.dir, None).unwrap();
-    assert_eq!(steps, 600);
+    let (steps, policy, e) = run::evaluate(&ra.dir, None, None).unwrap();
+    assert_eq!((steps, policy), (600, EvalPolicy::Greedy));
     let last = run::read_eval_curve(&ra.dir).unwrap().pop().unwrap();
     assert_eq!((e.success_rate, e.mean_return), (last.success_rate, last.mean_return));
 
@@ -125,7 +125,7 @@ fn interrupt_checkpoints_and_resume_finishes_and_bad_checkpoints_are_refused() {
     std::fs::write(&ckpt, bytes).unwrap();
     let err = run::resume(&out.dir, Some(900), &opts(), &mut Silent).unwrap_err().to_string();
     assert!(err.contains("checksum"), "{err}");
-    let err = run::evaluate(&out.dir, Some(1)).unwrap_err().to_string();
+    let err = run::evaluate(&out.dir, Some(1), None).unwrap_err().to_string();
     assert!(err.contains("checksum"), "{err}");
 
     // Not a run directory.
@@ -143,4 +143,24 @@ fn a_nan_loss_stops_training_with_the_step_and_the_loss() {
     let msg = err.to_string();
     assert!(matches!(err, Error::NonFiniteLoss { step: 16, .. }), "{msg}");
     assert!(msg.contains("non-finite") && msg.contains("at env step 16"), "{msg}");
+}
+
+/// `eval_policy = "sample"` draws actions from the policy on a fixed stream: the same episodes at
+/// every call, and not the greedy ones (an untrained policy on Pass/VMD, whose return counts the
+/// coins on the path taken).
+#[test]
+fn sampled_evaluation_is_reproducible_and_differs_from_greedy() {
+    let eval = |policy: &str| {
+        let sets =
+            ["env=pass/VMD", "n_envs=4", "rollout_len=10", "steps=40", &format!("eval_policy={policy}")]
+                .map(String::from);
+        let c = Config::resolve(None, &sets).unwrap();
+        let mut t = Trainer::new(c, evagen::trainer::registry_factory("pass/VMD")).unwrap();
+        let (a, b) = (t.evaluate(8).unwrap(), t.evaluate(8).unwrap());
+        assert_eq!((a.mean_length, a.mean_return), (b.mean_length, b.mean_return), "{policy}");
+        a.mean_return
+    };
+    assert_ne!(eval("greedy"), eval("sample"));
+    let err = Config::resolve(None, &["eval_policy=argmax".into()]).unwrap_err().to_string();
+    assert!(err.contains("eval_policy"), "{err}");
 }
