@@ -1,4 +1,5 @@
-//! `evagen report`: tables over finished runs, every seed listed, with mean ± std and AUC.
+//! `evagen report`: tables over finished runs, every seed listed, with mean ± std and AUC, and
+//! optionally a sampled-action evaluation of each run's newest checkpoint.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -14,6 +15,10 @@ pub struct ReportArgs {
     /// Success-rate threshold for the "steps to SR" column.
     #[arg(long, default_value_t = 0.95)]
     threshold: f64,
+    /// Also evaluate each run's newest checkpoint with actions sampled from the policy (its
+    /// `eval_episodes`, fixed streams) and add those SR and ER columns.
+    #[arg(long)]
+    sampled: bool,
 }
 
 /// What the report needs from one run.
@@ -28,6 +33,8 @@ struct RunRow {
     auc: f64,
     /// First evaluated env step with SR ≥ threshold.
     steps_to_threshold: Option<f64>,
+    /// SR and return of the newest checkpoint under sampled actions (with `--sampled`).
+    sampled: Option<(f64, f64)>,
 }
 
 /// Runs `evagen report`.
@@ -41,15 +48,22 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     }
     let mut groups: BTreeMap<(String, String), Vec<RunRow>> = BTreeMap::new();
     for path in summaries {
-        let row = read_run(path.parent().expect("a file has a parent"), args.threshold)?;
+        let dir = path.parent().expect("a file has a parent");
+        let mut row = read_run(dir, args.threshold)?;
+        if args.sampled {
+            let (_, _, e) = evagen::run::evaluate(dir, None, Some(evagen::EvalPolicy::Sample))
+                .with_context(|| format!("evaluating {}", dir.display()))?;
+            row.sampled = Some((f64::from(e.success_rate), f64::from(e.mean_return)));
+        }
         groups.entry((row.env.clone(), row.algo.clone())).or_default().push(row);
     }
     let pct = |v: f64| 100.0 * v;
+    let extra = if args.sampled { " sampled SR % (mean ± std) | sampled ER (mean ± std) |" } else { "" };
     println!(
-        "| env | algo | seeds | budget | final SR % (mean ± std) | final ER (mean ± std) | AUC % (mean ± std) | steps to SR ≥ {:.0}% per seed |",
+        "| env | algo | seeds | budget | final SR % (mean ± std) | final ER (mean ± std) | AUC % (mean ± std) | steps to SR ≥ {:.0}% per seed |{extra}",
         pct(args.threshold)
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|{}", if args.sampled { "---|---|" } else { "" });
     for ((env, algo), mut rows) in groups {
         rows.sort_by_key(|r| r.seed);
         let stat = |f: &dyn Fn(&RunRow) -> f64| mean_std(&rows.iter().map(f).collect::<Vec<_>>());
@@ -64,8 +78,15 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
             })
             .collect();
         let budget = rows.iter().map(|r| r.env_steps).fold(0.0, f64::max);
+        let sampled = if args.sampled {
+            let (sr, sr_sd) = stat(&|r| pct(r.sampled.map_or(0.0, |s| s.0)));
+            let (er, er_sd) = stat(&|r| r.sampled.map_or(0.0, |s| s.1));
+            format!(" {sr:.1} ± {sr_sd:.1} | {er:.1} ± {er_sd:.1} |")
+        } else {
+            String::new()
+        };
         println!(
-            "| {env} | {algo} | {} | {:.0}k | {sr:.1} ± {sr_sd:.1} | {er:.1} ± {er_sd:.1} | {auc:.1} ± {auc_sd:.1} | {} |",
+            "| {env} | {algo} | {} | {:.0}k | {sr:.1} ± {sr_sd:.1} | {er:.1} ± {er_sd:.1} | {auc:.1} ± {auc_sd:.1} | {} |{sampled}",
             rows.len(),
             budget / 1e3,
             per_seed.join(", ")
@@ -120,6 +141,7 @@ fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
         final_return,
         auc: auc(&curve, env_steps),
         steps_to_threshold: curve.iter().find(|p| p.1 >= threshold).map(|p| p.0),
+        sampled: None,
     })
 }
 
