@@ -319,6 +319,7 @@ pub fn train(
         &json!({
             "git_commit": git(&["rev-parse", "HEAD"]),
             "git_dirty": dirty,
+            "build_commit": Some(env!("EVAGEN_BUILD_COMMIT")).filter(|c| !c.is_empty()),
             "crate_version": env!("CARGO_PKG_VERSION"),
             "command": opts.command,
             "machine": machine(),
