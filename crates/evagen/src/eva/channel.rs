@@ -58,20 +58,6 @@ impl Channel {
         msg_dim + 1
     }
 
-    /// Broadcasts one env's messages `[N × d]` and writes every agent's context `[N × (d + 1)]`.
-    ///
-    /// Agent i always has its own message; each other message reaches it with probability
-    /// 1 − p, corrupted by N(0, noise_std²). Returns how many of the N(N−1) transmissions
-    /// were dropped.
-    pub fn contexts(&self, messages: &[f32], d: usize, rng: &mut impl Rng, out: &mut [f32]) -> usize {
-        let n = messages.len() / d;
-        assert_eq!(out.len(), n * Self::context_dim(d), "context buffer must be [N × (d + 1)]");
-        let mut r = Reception::new(n, d);
-        let dropped = self.transmit(rng, &mut r);
-        r.aggregate(messages, out);
-        dropped
-    }
-
     /// Draws which of `r`'s N(N−1) transmissions arrive and their corruption, filling `r`.
     /// Returns how many were dropped.
     pub fn transmit(&self, rng: &mut impl Rng, r: &mut Reception) -> usize {
@@ -152,6 +138,17 @@ pub fn quantise_straight_through(x: Tensor<2>, bits: u32) -> Tensor<2> {
 mod tests {
     use super::*;
     use evagen_envs::env_rng;
+
+    impl Channel {
+        /// Broadcasts one env's messages `[N × d]`, writes every agent's context
+        /// `[N × (d + 1)]` and returns how many transmissions were dropped.
+        fn contexts(&self, messages: &[f32], d: usize, rng: &mut impl Rng, out: &mut [f32]) -> usize {
+            let mut r = Reception::new(messages.len() / d, d);
+            let dropped = self.transmit(rng, &mut r);
+            r.aggregate(messages, out);
+            dropped
+        }
+    }
 
     #[test]
     fn budget_is_checked_with_a_clear_message() {

@@ -194,20 +194,15 @@ impl EvaGen {
         };
         let fits =
             |what: &'static str| move |e: burn::store::RecordError| format!("{what} does not fit: {e}");
+        let optim = |o: &ModuleOptimizer, b: &[u8], what: &str| {
+            o.clone().from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
+        };
         self.rng = serde_json::from_slice(rng).map_err(|e| format!("random stream: {e}"))?;
         self.denoiser =
             self.denoiser.clone().try_load_record(record(denoiser, "denoiser")?).map_err(fits("denoiser"))?;
-        self.denoiser_optim = self
-            .denoiser_optim
-            .clone()
-            .from_bytes(Bytes::from_bytes_vec(denoiser_optim.to_vec()))
-            .map_err(|e| format!("denoiser optimizer: {e}"))?;
+        self.denoiser_optim = optim(&self.denoiser_optim, denoiser_optim, "denoiser optimizer")?;
         self.vib = self.vib.clone().try_load_record(record(vib, "messenger")?).map_err(fits("messenger"))?;
-        self.vib_optim = self
-            .vib_optim
-            .clone()
-            .from_bytes(Bytes::from_bytes_vec(vib_optim.to_vec()))
-            .map_err(|e| format!("messenger optimizer: {e}"))?;
+        self.vib_optim = optim(&self.vib_optim, vib_optim, "messenger optimizer")?;
         let target = self
             .target
             .target()
