@@ -121,8 +121,13 @@ pub struct Config {
     pub eval_policy: EvalPolicy,
     /// Checkpoint (and env re-seeding) every this many env steps.
     pub checkpoint_interval: u64,
-    /// Worker threads of the tensor backend.
+    /// Worker threads of the tensor backend and of the fused learner (a minibatch is split
+    /// into this many pieces; results depend on it).
     pub threads: usize,
+    /// Hand-fused CPU kernels for the plain actor-critic's acting and PPO update
+    /// ([`crate::nn::fused`]); `false` runs burn's autodiff, the reference path. Only the
+    /// `flex` device uses them; EVA-Gen's latent critic always runs on burn.
+    pub fused: bool,
     /// Tensor device: `flex` (CPU), or `cuda` / `wgpu` when built with that feature.
     pub device: String,
     /// PPO hyperparameters.
@@ -147,6 +152,7 @@ impl Default for Config {
             eval_policy: EvalPolicy::Greedy,
             checkpoint_interval: 500_000,
             threads: 1,
+            fused: true,
             device: "flex".into(),
             ppo: PpoConfig::default(),
             network: NetConfig::default(),

@@ -30,10 +30,11 @@ use crate::error::Error;
 use crate::eva::learner::{EvaGen, EvaStats};
 use crate::eva::weighted::WeightedSampler;
 use crate::nn::{ActorCritic, Critic, Init, Recurrence};
-use crate::ppo::dist::{greedy, masked_log_probs, masked_log_softmax, sample};
-use crate::ppo::loss::{LossCoefs, LossInput, ppo_loss};
+use crate::ppo::dist::{greedy, masked_log_softmax, sample};
+use crate::ppo::fused::FusedLearner;
+use crate::ppo::loss::LossCoefs;
 use crate::ppo::{Dims, MiniBatch, Rollout, ValueNorm, clip_global_norm};
-use crate::recipe::Recipe;
+use crate::recipe::{AuxKind, Recipe};
 
 /// Builds one environment of a run.
 pub type EnvFactory = Arc<dyn Fn() -> Result<Box<dyn MultiAgentEnv>, EnvError> + Send + Sync>;
@@ -186,6 +187,9 @@ pub struct Trainer {
     optim: ModuleOptimizer,
     /// EVA-Gen's learner (EVA-Gen recipes only).
     eva: Option<EvaGen>,
+    /// The fused CPU path for a plain actor-critic (`config.fused` on `flex`), a copy of
+    /// `model`'s parameters refreshed after every optimizer step.
+    fused: Option<FusedLearner>,
     value_norm: Option<ValueNorm>,
     rng: EnvRng,
     venv: VecEnv,
@@ -347,6 +351,15 @@ impl Trainer {
             )?),
             _ => None,
         };
+        let fused = match &model.critic {
+            // The fused loss has no auxiliary term.
+            Critic::Plain(critic)
+                if config.fused && config.device == "flex" && recipe.aux == AuxKind::None =>
+            {
+                Some(FusedLearner::new(&model.actor, critic, config.threads))
+            }
+            _ => None,
+        };
         let optim = AdamConfig::new().with_epsilon(config.ppo.adam_eps as f32).init();
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims {
@@ -385,6 +398,7 @@ impl Trainer {
             model,
             optim,
             eva,
+            fused,
             venv,
         })
     }
@@ -474,11 +488,21 @@ impl Trainer {
         })
     }
 
+    /// Copies the model's parameters into the fused path (after they changed).
+    fn refresh_fused(&mut self) {
+        if let (Some(f), Critic::Plain(critic)) = (&mut self.fused, &self.model.critic) {
+            f.refresh(&self.model.actor, critic);
+        }
+    }
+
     /// Values (de-normalised) of the critic inputs `[E × N × Fc]` under GRU state `h`.
-    fn values(&self, net: &Critic, critic_in: &[f32], h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
+    fn values(&mut self, net: &Critic, critic_in: &[f32], h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
         let d = self.rollout.dims;
         let x = transpose(critic_in, d.envs, d.agents, d.critic_in);
-        let (v, h) = infer(|x, r| net.forward(x, r), &self.device, x, d.agents, d.critic_in, h);
+        let (v, h) = match &mut self.fused {
+            Some(f) => f.value(&x, d.agents, h),
+            None => infer(|x, r| net.forward(x, r), &self.device, x, d.agents, d.critic_in, h),
+        };
         let v = transpose(&v, d.agents, d.envs, 1);
         let v = match &self.value_norm {
             Some(vn) => v.into_iter().map(|x| vn.denormalize(x)).collect(),
@@ -530,17 +554,14 @@ impl Trainer {
             }
             let x =
                 transpose(&r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in], e_count, n, d.actor_in);
-            let (logits, actor_h) = infer(
-                |x, r| model.actor.forward(x, r),
-                &self.device,
-                x,
-                n,
-                d.actor_in,
-                recurrent.then_some(&self.actor_h[..]),
-            );
-            let critic_in = &self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in];
-            let (values, critic_h) =
-                self.values(&model.critic, critic_in, recurrent.then_some(&self.critic_h[..]));
+            let h = recurrent.then_some(&self.actor_h[..]);
+            let (logits, actor_h) = match &mut self.fused {
+                Some(f) => f.act(&x, n, h),
+                None => infer(|x, r| model.actor.forward(x, r), &self.device, x, n, d.actor_in, h),
+            };
+            let critic_in = self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in].to_vec();
+            let critic_h = recurrent.then(|| self.critic_h.clone());
+            let (values, critic_h) = self.values(&model.critic, &critic_in, critic_h.as_deref());
             let r = &mut self.rollout;
             for e in 0..e_count {
                 for i in 0..n {
@@ -574,7 +595,8 @@ impl Trainer {
                     self.venv.final_state(),
                     &mut critic_final,
                 );
-                let (boot, _) = self.values(&model.critic, &critic_final, critic_h.as_deref());
+                let h = critic_h.clone();
+                let (boot, _) = self.values(&model.critic, &critic_final, h.as_deref());
                 self.rollout.bootstrap[s..s + per_step].copy_from_slice(&boot);
             }
             for e in 0..e_count {
@@ -590,44 +612,52 @@ impl Trainer {
         if recurrent {
             reset_hidden(&mut self.critic_h, &self.starts, d.hidden);
         }
-        let (last, _) = self.values(&model.critic, &last_in, recurrent.then_some(&self.critic_h[..]));
+        let h = recurrent.then(|| self.critic_h.clone());
+        let (last, _) = self.values(&model.critic, &last_in, h.as_deref());
         self.rollout.last_values.copy_from_slice(&last);
         self.env_steps += (d.steps * e_count) as u64;
         ended
     }
 
-    /// The PPO loss terms of one minibatch under the current model.
-    fn loss(&self, mb: &MiniBatch) -> crate::ppo::loss::LossTerms {
+    /// The coefficients of the PPO objective.
+    fn coefs(&self) -> LossCoefs {
         let p = &self.config.ppo;
-        let (actor_rec, critic_rec) = match &mb.recurrence {
-            Some((a, c)) => (Some(a.clone()), Some(c.clone())),
-            None => (None, None),
-        };
-        let (logits, _) = self.model.actor.forward(mb.actor_in.clone(), actor_rec);
-        let [n, rows, a] = logits.dims();
-        let log_probs = masked_log_probs(logits.reshape([n * rows, a]), mb.unavailable.clone());
-        let (values, _) = self.model.critic.forward(mb.critic_in.clone(), critic_rec);
-        let coefs = LossCoefs {
+        LossCoefs {
             clip: p.clip as f32,
             value_clip: p.value_clip.then_some(p.clip as f32),
             value_loss: p.value_loss,
             huber_delta: p.huber_delta as f32,
             value_coef: p.value_coef as f32,
             entropy_coef: p.entropy_coef as f32,
-        };
-        let mut terms = ppo_loss(
-            LossInput {
-                log_probs,
-                actions: mb.actions.clone(),
-                old_log_probs: mb.old_log_probs.clone(),
-                advantages: mb.advantages.clone(),
-                weights: mb.weights.clone(),
-                values: values.reshape([n * rows]),
-                old_values: mb.old_values.clone(),
-                targets: mb.targets.clone(),
-            },
-            &coefs,
-        );
+        }
+    }
+
+    /// burn's autodiff of one minibatch's loss: the loss means (total, policy, value, entropy,
+    /// KL, clip fraction), the gradients clipped to `max_norm`, and the norm before clipping.
+    fn autodiff_gradients(&self, mb: &MiniBatch, max_norm: f32) -> ([f32; 6], GradientsParams, f32) {
+        let terms = self.loss(mb);
+        let scalars: Vec<f32> = Tensor::cat(
+            vec![
+                terms.total.clone(),
+                terms.policy,
+                terms.value,
+                terms.entropy,
+                terms.approx_kl,
+                terms.clip_frac,
+            ],
+            0,
+        )
+        .into_data()
+        .try_into_vec()
+        .expect("f32 losses");
+        let mut grads = GradientsParams::from_grads(terms.total.backward(), &self.model);
+        let grad_norm = clip_global_norm(&mut grads, &self.model, max_norm);
+        (scalars.try_into().expect("six loss terms"), grads, grad_norm)
+    }
+
+    /// The PPO loss terms of one minibatch under the current model, with the aux term.
+    fn loss(&self, mb: &MiniBatch) -> crate::ppo::loss::LossTerms {
+        let mut terms = mb.loss(&self.model, &self.coefs());
         if let Some(aux) = self.components.aux.loss(mb) {
             terms.total = terms.total + aux;
         }
@@ -658,6 +688,7 @@ impl Trainer {
             let unit_w: Vec<f32> = units.iter().map(|&(c, e)| w[self.rollout.index(c * len, e, 0)]).collect();
             WeightedSampler::new(&unit_w)
         });
+        let coefs = self.coefs();
         let mut sum = [0.0f64; 6];
         let mut count = 0;
         for _ in 0..p.epochs {
@@ -671,23 +702,27 @@ impl Trainer {
                 }
             };
             for chunk in order.chunks(per_batch) {
-                let mb =
-                    MiniBatch::gather(&self.rollout, chunk, len, &old_values, &targets, &self.train_device);
-                let terms = self.loss(&mb);
-                let scalars: Vec<f32> = Tensor::cat(
-                    vec![
-                        terms.total.clone(),
-                        terms.policy,
-                        terms.value,
-                        terms.entropy,
-                        terms.approx_kl,
-                        terms.clip_frac,
-                    ],
-                    0,
-                )
-                .into_data()
-                .try_into_vec()
-                .expect("f32 losses");
+                let max_norm = p.max_grad_norm as f32;
+                let (scalars, grads, grad_norm) = match &mut self.fused {
+                    Some(f) => {
+                        let (sums, samples) =
+                            f.gradients(&self.rollout, chunk, len, &old_values, &targets, &coefs);
+                        let mut grads = GradientsParams::new();
+                        let norm = f.clip_and_register(max_norm, &self.device, &mut grads);
+                        (sums.means(samples, &coefs), grads, norm)
+                    }
+                    None => {
+                        let mb = MiniBatch::gather(
+                            &self.rollout,
+                            chunk,
+                            len,
+                            &old_values,
+                            &targets,
+                            &self.train_device,
+                        );
+                        self.autodiff_gradients(&mb, max_norm)
+                    }
+                };
                 for (name, value) in ["total", "policy", "value", "entropy"].iter().zip(&scalars) {
                     if !value.is_finite() {
                         return Err(Error::NonFiniteLoss {
@@ -698,8 +733,6 @@ impl Trainer {
                         });
                     }
                 }
-                let mut grads = GradientsParams::from_grads(terms.total.backward(), &self.model);
-                let grad_norm = clip_global_norm(&mut grads, &self.model, p.max_grad_norm as f32);
                 if !grad_norm.is_finite() {
                     return Err(Error::NonFiniteLoss {
                         loss: "gradient",
@@ -709,6 +742,7 @@ impl Trainer {
                     });
                 }
                 self.model = self.optim.step(p.lr, self.model.clone(), grads);
+                self.refresh_fused();
                 if let (Some(eva), Critic::Latent(critic)) = (&mut self.eva, &self.model.critic) {
                     eva.track(&critic.encoder)?;
                 }
@@ -763,14 +797,11 @@ impl Trainer {
                 ),
             }
             let x = transpose(&inputs, episodes, n, width);
-            let (logits, h_next) = infer(
-                |x, r| model.actor.forward(x, r),
-                &self.device,
-                x,
-                n,
-                width,
-                (hidden > 0).then_some(&h[..]),
-            );
+            let h_in = (hidden > 0).then_some(&h[..]);
+            let (logits, h_next) = match &mut self.fused {
+                Some(f) => f.act(&x, n, h_in),
+                None => infer(|x, r| model.actor.forward(x, r), &self.device, x, n, width, h_in),
+            };
             for e in 0..episodes {
                 for i in 0..n {
                     let row = (i * episodes + e) * a;
@@ -864,6 +895,7 @@ impl Trainer {
             let bytes = parts.eva.ok_or_else(|| bad("it holds no EVA-Gen learner state".into()))?;
             eva.restore(&bytes).map_err(|e| bad(format!("unreadable EVA-Gen learner state: {e}")))?;
         }
+        t.refresh_fused();
         t.rng = header.rng;
         t.value_norm = header.value_norm;
         t.iteration = header.iteration;

@@ -2,8 +2,10 @@
 //! minibatches the update trains on.
 
 pub mod dist;
+pub mod fused;
 pub mod gae;
 pub mod loss;
+pub mod loss_grad;
 pub mod storage;
 
 use burn::module::{Module, ParamId, list_param_ids};
@@ -13,7 +15,9 @@ use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 pub use gae::ValueNorm;
 pub use storage::{Dims, Rollout};
 
-use crate::nn::Recurrence;
+use crate::nn::{ActorCritic, Recurrence};
+use dist::masked_log_probs;
+use loss::{LossCoefs, LossInput, LossTerms, ppo_loss};
 
 /// The tensors of one minibatch: `B` sequences of `L` steps for all `N` agents, agent-major
 /// (row `(i·L + l)·B + b`). Without a GRU, `L = 1` and the sequences are single samples.
@@ -40,25 +44,95 @@ pub struct MiniBatch {
     pub recurrence: Option<(Recurrence, Recurrence)>,
 }
 
-/// Host-side gather of one minibatch before it becomes tensors.
-struct Gathered {
-    actor_in: Vec<f32>,
-    critic_in: Vec<f32>,
-    unavailable: Vec<bool>,
-    actions: Vec<i64>,
-    old_log_probs: Vec<f32>,
-    advantages: Vec<f32>,
-    weights: Vec<f32>,
-    old_values: Vec<f32>,
-    targets: Vec<f32>,
-    actor_h0: Vec<f32>,
-    critic_h0: Vec<f32>,
-    keep: Vec<f32>,
+/// One minibatch gathered on the host from a rollout, rows agent-major as in [`MiniBatch`];
+/// its buffers are reused from one minibatch to the next.
+#[derive(Debug, Default)]
+pub struct HostBatch {
+    /// Actor inputs `[N·L·B × Fa]`.
+    pub actor_in: Vec<f32>,
+    /// Critic inputs `[N·L·B × Fc]`.
+    pub critic_in: Vec<f32>,
+    /// True where an action was unavailable, `[N·L·B × A]`.
+    pub unavailable: Vec<bool>,
+    /// Actions `[N·L·B]`.
+    pub actions: Vec<i64>,
+    /// Behaviour log-probabilities.
+    pub old_log_probs: Vec<f32>,
+    /// Advantages.
+    pub advantages: Vec<f32>,
+    /// Surrogate and value-loss weights.
+    pub weights: Vec<f32>,
+    /// Normalised old values.
+    pub old_values: Vec<f32>,
+    /// Normalised returns.
+    pub targets: Vec<f32>,
+    /// Actor GRU state before each sequence `[N × B × H]`.
+    pub actor_h0: Vec<f32>,
+    /// Critic GRU state before each sequence `[N × B × H]`.
+    pub critic_h0: Vec<f32>,
+    /// 0 where a row starts an episode, else 1 `[N·L·B]`.
+    pub keep: Vec<f32>,
+}
+
+impl HostBatch {
+    /// Gathers the sequences `units` (pairs of chunk index and env) of `rollout` with chunk
+    /// length `len`; `old_values` and `targets` are the normalised values and returns.
+    pub fn fill(
+        &mut self,
+        rollout: &Rollout,
+        units: &[(usize, usize)],
+        len: usize,
+        old_values: &[f32],
+        targets: &[f32],
+    ) {
+        let d = rollout.dims;
+        for v in [
+            &mut self.actor_in,
+            &mut self.critic_in,
+            &mut self.old_log_probs,
+            &mut self.advantages,
+            &mut self.weights,
+            &mut self.old_values,
+            &mut self.targets,
+            &mut self.actor_h0,
+            &mut self.critic_h0,
+            &mut self.keep,
+        ] {
+            v.clear();
+        }
+        self.unavailable.clear();
+        self.actions.clear();
+        for i in 0..d.agents {
+            for &(c, e) in units {
+                let k = rollout.index(c * len, e, i);
+                self.actor_h0.extend_from_slice(&rollout.actor_h[k * d.hidden..(k + 1) * d.hidden]);
+                self.critic_h0.extend_from_slice(&rollout.critic_h[k * d.hidden..(k + 1) * d.hidden]);
+            }
+            for l in 0..len {
+                for &(c, e) in units {
+                    let t = c * len + l;
+                    let k = rollout.index(t, e, i);
+                    self.actor_in.extend_from_slice(&rollout.actor_in[k * d.actor_in..(k + 1) * d.actor_in]);
+                    self.critic_in
+                        .extend_from_slice(&rollout.critic_in[k * d.critic_in..(k + 1) * d.critic_in]);
+                    self.unavailable
+                        .extend(rollout.avail[k * d.actions..(k + 1) * d.actions].iter().map(|ok| !ok));
+                    self.actions.push(rollout.actions[k] as i64);
+                    self.old_log_probs.push(rollout.log_probs[k]);
+                    self.advantages.push(rollout.advantages[k]);
+                    self.weights.push(rollout.weights[k]);
+                    self.old_values.push(old_values[k]);
+                    self.targets.push(targets[k]);
+                    self.keep.push(if rollout.starts[t * d.envs + e] { 0.0 } else { 1.0 });
+                }
+            }
+        }
+    }
 }
 
 impl MiniBatch {
-    /// Gathers the sequences `units` (pairs of chunk index and env) of `rollout` with chunk
-    /// length `len`; `old_values` and `targets` are the normalised values and returns.
+    /// Gathers the sequences `units` of `rollout` (see [`HostBatch::fill`]) as tensors on
+    /// `device`.
     pub fn gather(
         rollout: &Rollout,
         units: &[(usize, usize)],
@@ -70,44 +144,8 @@ impl MiniBatch {
         let d = rollout.dims;
         let (n, b) = (d.agents, units.len());
         let rows = n * len * b;
-        let mut g = Gathered {
-            actor_in: Vec::with_capacity(rows * d.actor_in),
-            critic_in: Vec::with_capacity(rows * d.critic_in),
-            unavailable: Vec::with_capacity(rows * d.actions),
-            actions: Vec::with_capacity(rows),
-            old_log_probs: Vec::with_capacity(rows),
-            advantages: Vec::with_capacity(rows),
-            weights: Vec::with_capacity(rows),
-            old_values: Vec::with_capacity(rows),
-            targets: Vec::with_capacity(rows),
-            actor_h0: Vec::with_capacity(n * b * d.hidden),
-            critic_h0: Vec::with_capacity(n * b * d.hidden),
-            keep: Vec::with_capacity(rows),
-        };
-        for i in 0..n {
-            for &(c, e) in units {
-                let k = rollout.index(c * len, e, i);
-                g.actor_h0.extend_from_slice(&rollout.actor_h[k * d.hidden..(k + 1) * d.hidden]);
-                g.critic_h0.extend_from_slice(&rollout.critic_h[k * d.hidden..(k + 1) * d.hidden]);
-            }
-            for l in 0..len {
-                for &(c, e) in units {
-                    let t = c * len + l;
-                    let k = rollout.index(t, e, i);
-                    g.actor_in.extend_from_slice(&rollout.actor_in[k * d.actor_in..(k + 1) * d.actor_in]);
-                    g.critic_in.extend_from_slice(&rollout.critic_in[k * d.critic_in..(k + 1) * d.critic_in]);
-                    g.unavailable
-                        .extend(rollout.avail[k * d.actions..(k + 1) * d.actions].iter().map(|ok| !ok));
-                    g.actions.push(rollout.actions[k] as i64);
-                    g.old_log_probs.push(rollout.log_probs[k]);
-                    g.advantages.push(rollout.advantages[k]);
-                    g.weights.push(rollout.weights[k]);
-                    g.old_values.push(old_values[k]);
-                    g.targets.push(targets[k]);
-                    g.keep.push(if rollout.starts[t * d.envs + e] { 0.0 } else { 1.0 });
-                }
-            }
-        }
+        let mut g = HostBatch::default();
+        g.fill(rollout, units, len, old_values, targets);
         let t1 = |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [rows]), device);
         let t3 = |v: Vec<f32>, f: usize| Tensor::<3>::from_data(TensorData::new(v, [n, len * b, f]), device);
         let recurrence = (d.hidden > 0).then(|| {
@@ -130,6 +168,31 @@ impl MiniBatch {
             targets: t1(g.targets),
             recurrence,
         }
+    }
+
+    /// The PPO loss terms of this minibatch under `model` (burn's autodiff path).
+    pub fn loss(&self, model: &ActorCritic, coefs: &LossCoefs) -> LossTerms {
+        let (actor_rec, critic_rec) = match &self.recurrence {
+            Some((a, c)) => (Some(a.clone()), Some(c.clone())),
+            None => (None, None),
+        };
+        let (logits, _) = model.actor.forward(self.actor_in.clone(), actor_rec);
+        let [n, rows, a] = logits.dims();
+        let log_probs = masked_log_probs(logits.reshape([n * rows, a]), self.unavailable.clone());
+        let (values, _) = model.critic.forward(self.critic_in.clone(), critic_rec);
+        ppo_loss(
+            LossInput {
+                log_probs,
+                actions: self.actions.clone(),
+                old_log_probs: self.old_log_probs.clone(),
+                advantages: self.advantages.clone(),
+                weights: self.weights.clone(),
+                values: values.reshape([n * rows]),
+                old_values: self.old_values.clone(),
+                targets: self.targets.clone(),
+            },
+            coefs,
+        )
     }
 }
 

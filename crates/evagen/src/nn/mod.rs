@@ -11,6 +11,9 @@
 //! sequential, so a model rebuilt from the same config has the same ids and an optimizer state
 //! saved with one copy applies to another.
 
+pub mod fused;
+pub mod kernels;
+
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use rand::Rng;

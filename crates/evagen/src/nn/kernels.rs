@@ -1,0 +1,295 @@
+//! Row-major `f32` kernels of the fused networks ([`super::fused`]): matrix products
+//! (matrixmultiply's `sgemm`), dense layers, LayerNorm and the nonlinearities, forward and
+//! backward, each one pass over caller-owned buffers.
+
+use super::Activation;
+
+/// Rows of `a` (and of `c`) and the inner dimension are cut into blocks of at most this many,
+/// so that matrixmultiply's packing buffers stay small enough for the allocator to reuse
+/// instead of mapping fresh zeroed pages on every call.
+const BLOCK: usize = 512;
+
+/// `c = a·b + beta·c` for row-major `c [m × n]`; `a` is `[m × k]` (or `[k × m]` read transposed
+/// when `a_t`), `b` is `[k × n]` (or `[n × k]` read transposed when `b_t`).
+#[allow(clippy::too_many_arguments)]
+pub fn gemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    a_t: bool,
+    b: &[f32],
+    b_t: bool,
+    beta: f32,
+    c: &mut [f32],
+) {
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n, "gemm operand sizes");
+    let (rsa, csa) = if a_t { (1, m) } else { (k, 1) };
+    let (rsb, csb) = if b_t { (1, k) } else { (n, 1) };
+    for i0 in (0..m).step_by(BLOCK) {
+        let mb = BLOCK.min(m - i0);
+        for p0 in (0..k).step_by(BLOCK) {
+            let kb = BLOCK.min(k - p0);
+            let beta = if p0 == 0 { beta } else { 1.0 };
+            // SAFETY: the block's strided accesses stay inside the asserted slice sizes, and
+            // `c` is borrowed mutably, so it aliases neither input.
+            unsafe {
+                matrixmultiply::sgemm(
+                    mb,
+                    kb,
+                    n,
+                    1.0,
+                    a.as_ptr().add(i0 * rsa + p0 * csa),
+                    rsa as isize,
+                    csa as isize,
+                    b.as_ptr().add(p0 * rsb),
+                    rsb as isize,
+                    csb as isize,
+                    beta,
+                    c.as_mut_ptr().add(i0 * n),
+                    n as isize,
+                    1,
+                );
+            }
+        }
+    }
+}
+
+/// `y = x·w + b` over the rows of `x [R × in]`; `w [in × out]`, `b [out]`, `y [R × out]`.
+pub fn dense_forward(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
+    let (input, output) = (w.len() / b.len(), b.len());
+    let rows = x.len() / input;
+    for row in y.chunks_exact_mut(output) {
+        row.copy_from_slice(b);
+    }
+    gemm(rows, input, output, x, false, w, false, 1.0, y);
+}
+
+/// Accumulates the gradients of a dense layer from its input `x [R × in]` and the output
+/// gradient `dy [R × out]`: `dw += xᵀ·dy`, `db += Σ dy`, and writes `dx = dy·wᵀ` when asked.
+pub fn dense_backward(
+    x: &[f32],
+    w: &[f32],
+    dy: &[f32],
+    dw: &mut [f32],
+    db: &mut [f32],
+    dx: Option<&mut [f32]>,
+) {
+    let output = db.len();
+    let input = w.len() / output;
+    let rows = dy.len() / output;
+    gemm(input, rows, output, x, true, dy, false, 1.0, dw);
+    for row in dy.chunks_exact(output) {
+        db.iter_mut().zip(row).for_each(|(d, g)| *d += g);
+    }
+    if let Some(dx) = dx {
+        gemm(rows, output, input, dy, false, w, true, 0.0, dx);
+    }
+}
+
+/// What LayerNorm keeps for its backward pass: the normalised rows and 1/σ of each row.
+#[derive(Debug, Default)]
+pub struct NormTape {
+    /// (x − μ)/σ, `[R × F]`.
+    pub xhat: Vec<f32>,
+    /// 1/σ per row, `[R]`.
+    pub rstd: Vec<f32>,
+    /// x̂·γ + β, `[R × F]`.
+    pub out: Vec<f32>,
+}
+
+/// The ε of every LayerNorm (PyTorch's default).
+pub const LN_EPS: f32 = 1e-5;
+
+/// Σ a·b with eight independent accumulators, so that the compiler vectorises it.
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
+/// Σ a, vectorised as [`dot`].
+fn sum(a: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let chunks = a.chunks_exact(8);
+    let tail: f32 = chunks.remainder().iter().sum();
+    for x in chunks {
+        for l in 0..8 {
+            acc[l] += x[l];
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
+/// LayerNorm of the rows of `x` with the biased variance, into `tape` from row `first_row`
+/// on (so that groups with their own γ, β fill one tape).
+pub fn layer_norm_forward(x: &[f32], gamma: &[f32], beta: &[f32], tape: &mut NormTape, first_row: usize) {
+    let f = gamma.len();
+    let rows = x.len() / f;
+    let span = first_row * f..(first_row + rows) * f;
+    let xhat = &mut tape.xhat[span.clone()];
+    let out = &mut tape.out[span];
+    let rstd = &mut tape.rstd[first_row..first_row + rows];
+    let inv_f = 1.0 / f as f32;
+    for (((xr, hr), or), s) in
+        x.chunks_exact(f).zip(xhat.chunks_exact_mut(f)).zip(out.chunks_exact_mut(f)).zip(rstd)
+    {
+        let mean = sum(xr) * inv_f;
+        for (h, v) in hr.iter_mut().zip(xr) {
+            *h = v - mean;
+        }
+        *s = 1.0 / (dot(hr, hr) * inv_f + LN_EPS).sqrt();
+        for (((h, o), g), b) in hr.iter_mut().zip(or.iter_mut()).zip(gamma).zip(beta) {
+            *h *= *s;
+            *o = *h * g + b;
+        }
+    }
+}
+
+/// LayerNorm's backward over rows `first_row..` of `tape`: accumulates `dgamma`, `dbeta` and
+/// writes `dx` from the output gradient `dy`.
+#[allow(clippy::too_many_arguments)]
+pub fn layer_norm_backward(
+    dy: &[f32],
+    tape: &NormTape,
+    first_row: usize,
+    gamma: &[f32],
+    dgamma: &mut [f32],
+    dbeta: &mut [f32],
+    dx: &mut [f32],
+) {
+    let f = gamma.len();
+    let rows = dy.len() / f;
+    let xhat = &tape.xhat[first_row * f..(first_row + rows) * f];
+    let rstd = &tape.rstd[first_row..first_row + rows];
+    let inv_f = 1.0 / f as f32;
+    for (((g, h), d), s) in dy.chunks_exact(f).zip(xhat.chunks_exact(f)).zip(dx.chunks_exact_mut(f)).zip(rstd)
+    {
+        for (((dg, db), gj), hj) in dgamma.iter_mut().zip(dbeta.iter_mut()).zip(g).zip(h) {
+            *dg += gj * hj;
+            *db += gj;
+        }
+        // d = dx̂ = dy·γ, then dx = (d − mean(d) − x̂·mean(d·x̂))/σ.
+        for ((dj, gj), gm) in d.iter_mut().zip(g).zip(gamma) {
+            *dj = gj * gm;
+        }
+        let mean_d = sum(d) * inv_f;
+        let mean_dh = dot(d, h) * inv_f;
+        for (dj, hj) in d.iter_mut().zip(h) {
+            *dj = s * (*dj - mean_d - hj * mean_dh);
+        }
+    }
+}
+
+impl Activation {
+    /// Applies the nonlinearity in place.
+    pub fn forward_slice(self, x: &mut [f32]) {
+        match self {
+            Activation::Relu => x.iter_mut().for_each(|v| *v = v.max(0.0)),
+            Activation::Tanh => x.iter_mut().for_each(|v| *v = tanh(*v)),
+        }
+    }
+
+    /// Multiplies the gradient `dy` in place by the derivative at the output `y`.
+    pub fn backward_slice(self, y: &[f32], dy: &mut [f32]) {
+        match self {
+            Activation::Relu => dy.iter_mut().zip(y).for_each(|(d, &v)| *d = if v > 0.0 { *d } else { 0.0 }),
+            Activation::Tanh => dy.iter_mut().zip(y).for_each(|(d, &v)| *d *= 1.0 - v * v),
+        }
+    }
+}
+
+/// tanh as a rational function of x² on [−7.9053, 7.9053] (±1 in f32 beyond), within a few
+/// 1e-7 of libm's `tanhf`: straight-line arithmetic that the compiler vectorises, where a call
+/// to `tanhf` per element took a third of a GRU update. The minimax coefficients are Eigen's
+/// (`generic_fast_tanh_float`, Eigen/src/Core/arch/Default/GenericPacketMathFunctions.h).
+#[inline]
+pub fn tanh(x: f32) -> f32 {
+    const A: [f32; 7] = [
+        4.893_524_6e-3,
+        6.372_619_3e-4,
+        1.485_722_4e-5,
+        5.122_297e-8,
+        -8.604_672e-11,
+        2.000_188e-13,
+        -2.760_768_5e-16,
+    ];
+    const B: [f32; 4] = [4.893_525e-3, 2.268_434_6e-3, 1.185_347_1e-4, 1.198_258_4e-6];
+    let c = x.clamp(-7.905_311, 7.905_311);
+    let x2 = c * c;
+    let p = ((((((A[6] * x2 + A[5]) * x2 + A[4]) * x2 + A[3]) * x2 + A[2]) * x2 + A[1]) * x2 + A[0]) * c;
+    let q = ((B[3] * x2 + B[2]) * x2 + B[1]) * x2 + B[0];
+    if x.abs() < 4e-4 { x } else { p / q }
+}
+
+/// The logistic function, as ½(1 + tanh(x/2)) with [`tanh`].
+#[inline]
+pub fn sigmoid(x: f32) -> f32 {
+    0.5 + 0.5 * tanh(0.5 * x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gemm_with_every_transpose_matches_the_definition() {
+        // Sizes that cross the block size in both m and k.
+        let (m, k, n) = (BLOCK + 3, BLOCK + 5, 2);
+        let a: Vec<f32> = (0..m * k).map(|v| (v % 17) as f32 * 0.5 - 2.0).collect();
+        let b: Vec<f32> = (0..k * n).map(|v| 1.0 - (v % 13) as f32 * 0.25).collect();
+        let want: Vec<f32> = (0..m * n)
+            .map(|ij| {
+                (0..k).map(|p| f64::from(a[(ij / n) * k + p]) * f64::from(b[p * n + ij % n])).sum::<f64>()
+                    as f32
+            })
+            .collect();
+        let at: Vec<f32> = (0..k * m).map(|pi| a[(pi % m) * k + pi / m]).collect();
+        let bt: Vec<f32> = (0..n * k).map(|jp| b[(jp % k) * n + jp / k]).collect();
+        for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
+            let mut c = vec![1.0; m * n];
+            let (aa, bb) = (if a_t { &at } else { &a }, if b_t { &bt } else { &b });
+            gemm(m, k, n, aa, a_t, bb, b_t, 0.0, &mut c);
+            for (x, y) in c.iter().zip(&want) {
+                assert!((x - y).abs() <= 1e-4 * (1.0 + y.abs()), "a_t {a_t} b_t {b_t}: {x} vs {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn rational_tanh_and_sigmoid_match_libm() {
+        let mut worst = (0.0f32, 0.0f32);
+        for k in -200_000..=200_000 {
+            let x = k as f32 * 1e-4;
+            let err = (tanh(x) - x.tanh()).abs();
+            if err > worst.0 {
+                worst = (err, x);
+            }
+            let s = 1.0 / (1.0 + (-x).exp());
+            assert!((sigmoid(x) - s).abs() < 1e-6, "sigmoid({x})");
+        }
+        assert!(worst.0 < 1e-6, "tanh error {} at {}", worst.0, worst.1);
+        assert_eq!(tanh(50.0), 1.0);
+        assert_eq!(tanh(-50.0), -1.0);
+        assert_eq!(tanh(1e-5), 1e-5);
+    }
+
+    #[test]
+    fn layer_norm_rows_have_zero_mean_and_unit_variance() {
+        let x = [1.0, 2.0, 3.0, 4.0, -1.0, 0.0, 1.0, 6.0];
+        let mut tape = NormTape { xhat: vec![0.0; 8], rstd: vec![0.0; 2], out: vec![0.0; 8] };
+        layer_norm_forward(&x, &[2.0; 4], &[1.0; 4], &mut tape, 0);
+        for row in tape.xhat.chunks(4) {
+            let mean: f32 = row.iter().sum::<f32>() / 4.0;
+            let var: f32 = row.iter().map(|v| v * v).sum::<f32>() / 4.0;
+            assert!(mean.abs() < 1e-6 && (var - 1.0).abs() < 1e-4, "{mean} {var}");
+        }
+        assert!((tape.out[0] - (2.0 * tape.xhat[0] + 1.0)).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,271 @@
+//! The PPO minibatch gradient without autodiff: the actor and critic as [`FusedNet`]s, the
+//! loss of [`super::loss_grad`], and the minibatch split by sequences over worker threads.
+//!
+//! A minibatch's units (sequences) are cut into `parts` contiguous pieces; each piece is
+//! gathered, run forward and backward by its own worker with its own buffers, and the
+//! workers' gradients and loss sums are added in piece order. The result depends on `parts`
+//! but not on how the pool schedules the pieces, so a run is reproducible at a fixed
+//! `threads` setting.
+
+use burn::optim::GradientsParams;
+use burn::tensor::Device;
+use rayon::prelude::*;
+
+use super::loss::LossCoefs;
+use super::loss_grad::{LossSums, PolicySamples, ValueSamples, policy_grad, value_grad};
+use super::{HostBatch, Rollout};
+use crate::nn::Net;
+use crate::nn::fused::{FusedNet, Sequence, Tape};
+
+/// One worker's buffers.
+#[derive(Debug, Default)]
+struct Worker {
+    batch: HostBatch,
+    actor: Tape,
+    critic: Tape,
+    d_logits: Vec<f32>,
+    d_values: Vec<f32>,
+    actor_grads: Vec<f32>,
+    critic_grads: Vec<f32>,
+    sums: LossSums,
+}
+
+/// What one piece of a minibatch needs besides its units.
+struct Job<'a> {
+    actor: &'a FusedNet,
+    critic: &'a FusedNet,
+    rollout: &'a Rollout,
+    len: usize,
+    old_values: &'a [f32],
+    targets: &'a [f32],
+    coefs: &'a LossCoefs,
+    scale: f32,
+}
+
+impl Worker {
+    fn run(&mut self, job: &Job<'_>, units: &[(usize, usize)]) {
+        let n = job.rollout.dims.agents;
+        self.batch.fill(job.rollout, units, job.len, job.old_values, job.targets);
+        self.sums = LossSums::default();
+        let b = &self.batch;
+        let seq = |h0| (job.actor.hidden() > 0).then_some(Sequence { h0, keep: Some(&b.keep), len: job.len });
+        job.actor.forward(&b.actor_in, n, seq(&b.actor_h0), &mut self.actor);
+        let logits = self.actor.output();
+        self.d_logits.resize(logits.len(), 0.0);
+        let samples = PolicySamples {
+            logits,
+            unavailable: &b.unavailable,
+            actions: &b.actions,
+            old_log_probs: &b.old_log_probs,
+            advantages: &b.advantages,
+            weights: &b.weights,
+        };
+        policy_grad(&samples, job.coefs, job.scale, &mut self.d_logits, &mut self.sums);
+        reset(&mut self.actor_grads, job.actor.len());
+        job.actor.backward(&mut self.actor, &self.d_logits, &mut self.actor_grads);
+
+        job.critic.forward(&b.critic_in, n, seq(&b.critic_h0), &mut self.critic);
+        let values = self.critic.output();
+        self.d_values.resize(values.len(), 0.0);
+        let samples =
+            ValueSamples { values, old_values: &b.old_values, targets: &b.targets, weights: &b.weights };
+        value_grad(&samples, job.coefs, job.scale, &mut self.d_values, &mut self.sums);
+        reset(&mut self.critic_grads, job.critic.len());
+        job.critic.backward(&mut self.critic, &self.d_values, &mut self.critic_grads);
+    }
+}
+
+fn reset(v: &mut Vec<f32>, len: usize) {
+    v.clear();
+    v.resize(len, 0.0);
+}
+
+/// The actor and the critic as fused networks, with a worker per piece of a minibatch.
+#[derive(Debug)]
+pub struct FusedLearner {
+    /// The policy network.
+    pub actor: FusedNet,
+    /// The value network.
+    pub critic: FusedNet,
+    workers: Vec<Worker>,
+    actor_grads: Vec<f32>,
+    critic_grads: Vec<f32>,
+    actor_tape: Tape,
+    critic_tape: Tape,
+}
+
+impl FusedLearner {
+    /// Copies of `actor` and `critic`; minibatches are cut into `parts` pieces.
+    pub fn new(actor: &Net, critic: &Net, parts: usize) -> FusedLearner {
+        FusedLearner {
+            actor: FusedNet::of(actor),
+            critic: FusedNet::of(critic),
+            workers: (0..parts.max(1)).map(|_| Worker::default()).collect(),
+            actor_grads: Vec::new(),
+            critic_grads: Vec::new(),
+            actor_tape: Tape::default(),
+            critic_tape: Tape::default(),
+        }
+    }
+
+    /// One acting step of the actor over agent-major rows (see [`FusedNet::step`]).
+    pub fn act(&mut self, x: &[f32], agents: usize, h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
+        self.actor.step(&mut self.actor_tape, x, agents, h)
+    }
+
+    /// One step of the critic over agent-major rows (normalised values).
+    pub fn value(&mut self, x: &[f32], agents: usize, h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
+        self.critic.step(&mut self.critic_tape, x, agents, h)
+    }
+
+    /// Copies the current parameters of `actor` and `critic` in.
+    pub fn refresh(&mut self, actor: &Net, critic: &Net) {
+        self.actor.refresh(actor);
+        self.critic.refresh(critic);
+    }
+
+    /// Computes the gradient of the PPO loss of the minibatch `units` of `rollout` (see
+    /// [`HostBatch::fill`]), the mean over its samples as [`super::loss::ppo_loss`], for
+    /// [`FusedLearner::clip_and_register`]; returns the loss sums and the sample count.
+    pub fn gradients(
+        &mut self,
+        rollout: &Rollout,
+        units: &[(usize, usize)],
+        len: usize,
+        old_values: &[f32],
+        targets: &[f32],
+        coefs: &LossCoefs,
+    ) -> (LossSums, usize) {
+        let samples = rollout.dims.agents * len * units.len();
+        let job = Job {
+            actor: &self.actor,
+            critic: &self.critic,
+            rollout,
+            len,
+            old_values,
+            targets,
+            coefs,
+            scale: 1.0 / samples as f32,
+        };
+        let pieces: Vec<&[(usize, usize)]> = units.chunks(units.len().div_ceil(self.workers.len())).collect();
+        let busy = &mut self.workers[..pieces.len()];
+        busy.par_iter_mut().zip(&pieces).for_each(|(w, units)| w.run(&job, units));
+        reset(&mut self.actor_grads, self.actor.len());
+        reset(&mut self.critic_grads, self.critic.len());
+        let mut sums = LossSums::default();
+        for w in busy.iter() {
+            self.actor_grads.iter_mut().zip(&w.actor_grads).for_each(|(t, g)| *t += g);
+            self.critic_grads.iter_mut().zip(&w.critic_grads).for_each(|(t, g)| *t += g);
+            sums.add(&w.sums);
+        }
+        (sums, samples)
+    }
+
+    /// Scales the last gradient so that its global L2 norm is at most `max_norm` (as
+    /// [`super::clip_global_norm`]) and registers it into `out` on `device`; returns the norm
+    /// before clipping.
+    pub fn clip_and_register(&mut self, max_norm: f32, device: &Device, out: &mut GradientsParams) -> f32 {
+        let grads = self.actor_grads.iter().chain(&self.critic_grads);
+        let norm = grads.map(|g| f64::from(*g) * f64::from(*g)).sum::<f64>().sqrt() as f32;
+        if norm > max_norm {
+            let scale = max_norm / (norm + 1e-6);
+            self.actor_grads.iter_mut().chain(&mut self.critic_grads).for_each(|g| *g *= scale);
+        }
+        self.actor.register(&self.actor_grads, device, out);
+        self.critic.register(&self.critic_grads, device, out);
+        norm
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::EnvRng;
+    use crate::nn::{Activation, ActorCritic, Critic, Init, NetConfig};
+    use crate::ppo::loss::ValueLoss;
+    use crate::ppo::{Dims, MiniBatch};
+    use burn::module::list_param_ids;
+    use rand::{Rng, SeedableRng};
+
+    /// A rollout of random content (with episode starts inside the chunks).
+    fn rollout(dims: Dims, rng: &mut EnvRng) -> Rollout {
+        let mut r = Rollout::new(dims);
+        let mut fill = |v: &mut Vec<f32>, s: f32| v.iter_mut().for_each(|x| *x = rng.random_range(-s..s));
+        fill(&mut r.actor_in, 1.0);
+        fill(&mut r.critic_in, 1.0);
+        fill(&mut r.actor_h, 1.0);
+        fill(&mut r.critic_h, 1.0);
+        fill(&mut r.advantages, 2.0);
+        fill(&mut r.log_probs, 0.5);
+        r.log_probs.iter_mut().for_each(|x| *x -= 1.1);
+        r.weights.iter_mut().enumerate().for_each(|(k, w)| *w = 0.5 + (k % 3) as f32 * 0.5);
+        for (k, a) in r.avail.iter_mut().enumerate() {
+            *a = k % 4 != 1;
+        }
+        // Behaviour actions are available ones: the first from `k mod A` on.
+        let n_actions = dims.actions;
+        for (k, a) in r.actions.iter_mut().enumerate() {
+            *a = (0..n_actions).map(|j| (j + k) % n_actions).find(|j| r.avail[k * n_actions + j]).unwrap();
+        }
+        for (k, s) in r.starts.iter_mut().enumerate() {
+            *s = k % 7 == 3;
+        }
+        r
+    }
+
+    /// The fused learner's gradient (cut into `parts`) equals burn's autodiff of the same
+    /// minibatch, parameter by parameter, and so do the loss means.
+    fn matches_autodiff(c: NetConfig, parts: usize) {
+        let hidden = if c.gru { c.hidden } else { 0 };
+        let dims = Dims { steps: 8, envs: 3, agents: 2, actor_in: 4, critic_in: 5, actions: 3, hidden };
+        let mut rng = EnvRng::seed_from_u64(17);
+        let r = rollout(dims, &mut rng);
+        let device = burn::tensor::Device::flex().autodiff();
+        let model = ActorCritic::new(&mut Init::new(&mut rng, &device), 2, 4, 5, 3, &c, None).unwrap();
+        let Critic::Plain(critic) = &model.critic else { unreachable!() };
+        let values: Vec<f32> = (0..dims.samples()).map(|k| (k % 5) as f32 * 0.3 - 0.6).collect();
+        let targets: Vec<f32> = (0..dims.samples()).map(|k| (k % 9) as f32 * 2.0 - 8.0).collect();
+        let len = if c.gru { 4 } else { 1 };
+        let units: Vec<(usize, usize)> = vec![(1, 2), (0, 0), (1, 1), (0, 2), (1, 0)];
+        let units = if c.gru { units } else { units.iter().map(|&(t, e)| (t + 3, e)).collect() };
+        let coefs = LossCoefs {
+            clip: 0.2,
+            value_clip: Some(0.2),
+            value_loss: ValueLoss::Huber,
+            huber_delta: 3.0,
+            value_coef: 1.0,
+            entropy_coef: 0.05,
+        };
+
+        let mut fused = FusedLearner::new(&model.actor, critic, parts);
+        let (sums, samples) = fused.gradients(&r, &units, len, &values, &targets, &coefs);
+        let mut got = GradientsParams::new();
+        fused.clip_and_register(f32::INFINITY, &Device::flex(), &mut got);
+
+        let mb = MiniBatch::gather(&r, &units, len, &values, &targets, &device);
+        let terms = mb.loss(&model, &coefs);
+        let total = terms.total.clone().into_scalar::<f32>();
+        let want = GradientsParams::from_grads(terms.total.backward(), &model);
+        assert!((sums.means(samples, &coefs)[0] - total).abs() < 1e-5 * (1.0 + total.abs()));
+        for id in list_param_ids(&model) {
+            let read = |g: &GradientsParams| -> Vec<f32> {
+                g.get::<3>(id).unwrap().into_data().try_into_vec().unwrap()
+            };
+            for (k, (a, b)) in read(&got).iter().zip(read(&want)).enumerate() {
+                assert!((a - b).abs() < 1e-5 + 2e-4 * b.abs(), "param {id} [{k}]: fused {a} vs autodiff {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn per_agent_mlp_gradient_equals_autodiff_in_two_parts() {
+        matches_autodiff(NetConfig { hidden: 8, shared_actor: false, ..NetConfig::default() }, 2);
+    }
+
+    #[test]
+    fn shared_gru_gradient_equals_autodiff_over_chunks_with_resets() {
+        let c = NetConfig { hidden: 8, gru: true, activation: Activation::Tanh, ..NetConfig::default() };
+        matches_autodiff(c.clone(), 1);
+        matches_autodiff(c, 3);
+    }
+}
