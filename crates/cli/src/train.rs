@@ -198,18 +198,39 @@ pub fn run_bench_train(args: &BenchTrainArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
         println!(
-            "{} {} E={} T={} hidden={} gru={}: {:.0} env-steps/s, {:.0} agent-steps/s ({} env steps in {:.2} s, {:.0}% in rollouts)",
+            "{} {} E={} T={} hidden={} gru={} epochs={} threads={} fused={}: {:.0} env-steps/s, {:.0} agent-steps/s ({} env steps in {:.2} s)",
             r.env,
             r.algo,
             r.n_envs,
             r.rollout_len,
             r.hidden,
             r.gru,
+            r.epochs,
+            r.threads,
+            r.fused,
             r.env_steps_per_s,
             r.agent_steps_per_s,
             r.env_steps,
             r.seconds,
-            100.0 * r.rollout_fraction
+        );
+        println!(
+            "compute: {:.2} MFLOP per env step (actor-critic matmuls), {:.1} GFLOP/s = {:.0}% of {} x {:.1} GFLOP/s (this machine's 256^3 matmul per thread)",
+            r.flops_per_env_step as f64 / 1e6,
+            r.gflops,
+            100.0 * r.ceiling_fraction,
+            r.threads,
+            r.matmul_gflops_per_thread,
+        );
+        let t = &r.timing;
+        let pct = |x: f64| 100.0 * x / r.seconds;
+        println!(
+            "time: env {:.0}%, acting {:.0}%, beliefs {:.0}%, advantages {:.0}%, EVA-Gen learner {:.0}%, update {:.0}%",
+            pct(t.env_s),
+            pct(t.act_s),
+            pct(t.belief_s),
+            pct(t.advantage_s),
+            pct(t.eva_learn_s),
+            pct(t.update_s),
         );
         if let Some(flops) = r.belief_flops_per_decision {
             println!("belief sampler: {flops} matmul FLOPs per decision (one agent, one DDIM sample)");

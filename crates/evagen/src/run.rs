@@ -19,7 +19,8 @@ use serde_json::{Value, json};
 
 use crate::config::{Config, EvalPolicy};
 use crate::error::Error;
-use crate::trainer::{EpisodeSummary, IterStats, Trainer, registry_factory};
+use crate::nn::kernels::gemm;
+use crate::trainer::{EpisodeSummary, IterStats, Timing, Trainer, registry_factory};
 
 /// How a run is driven.
 #[derive(Clone, Default)]
@@ -429,7 +430,12 @@ fn drive(
         append_row(&dir.join("train.csv"), &train_row(&stats, n_metrics))?;
         append_row(
             &dir.join("perf.csv"),
-            &[now.to_string(), sps.to_string(), stats.rollout_s.to_string(), stats.update_s.to_string()],
+            &[
+                now.to_string(),
+                sps.to_string(),
+                stats.timing.rollout_s().to_string(),
+                stats.timing.update_s.to_string(),
+            ],
         )?;
         if crossed(before, now, config.eval_interval) || now >= total {
             let e = trainer.evaluate(config.eval_episodes)?;
@@ -497,6 +503,12 @@ pub struct BenchReport {
     pub hidden: usize,
     /// Recurrent networks.
     pub gru: bool,
+    /// PPO epochs per rollout.
+    pub epochs: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Whether the fused CPU path ran the actor-critic.
+    pub fused: bool,
     /// Timed iterations (after one warm-up iteration).
     pub iterations: usize,
     /// Env steps timed.
@@ -509,8 +521,37 @@ pub struct BenchReport {
     pub agent_steps_per_s: f64,
     /// Fraction of the time spent collecting rollouts.
     pub rollout_fraction: f64,
+    /// The actor-critic's matmul FLOPs per env step: acting plus the update's epochs (see
+    /// [`Trainer::flops_per_env_step`]).
+    pub flops_per_env_step: u64,
+    /// `flops_per_env_step` × env-steps/s, in GFLOP/s.
+    pub gflops: f64,
+    /// This machine's single-thread f32 matmul rate (a 256³ product through the fused path's
+    /// kernel), GFLOP/s: the ceiling is this times `threads`.
+    pub matmul_gflops_per_thread: f64,
+    /// `gflops` over the ceiling.
+    pub ceiling_fraction: f64,
+    /// Seconds of the timed iterations, by phase.
+    pub timing: Timing,
     /// EVA-Gen's DDIM matmul FLOPs per belief sample of one agent (the compute budget C_comp).
     pub belief_flops_per_decision: Option<u64>,
+}
+
+/// Single-thread GFLOP/s of a 256 × 256 × 256 f32 product through [`gemm`], best of 5.
+fn matmul_gflops() -> f64 {
+    let n = 256;
+    let a: Vec<f32> = (0..n * n).map(|k| (k % 7) as f32 * 0.1).collect();
+    let mut c = vec![0.0; n * n];
+    let best = (0..5)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..8 {
+                gemm(n, n, n, &a, false, &a, false, 0.0, &mut c);
+            }
+            start.elapsed().as_secs_f64() / 8.0
+        })
+        .fold(f64::INFINITY, f64::min);
+    2.0 * (n * n * n) as f64 / best / 1e9
 }
 
 /// Times `iterations` training iterations of `config` (no run directory is written).
@@ -519,13 +560,16 @@ pub fn bench(config: Config, iterations: usize) -> Result<BenchReport, Error> {
     let mut trainer = Trainer::new(config.clone(), registry_factory(&config.env))?;
     trainer.iterate()?;
     let start = Instant::now();
-    let mut rollout_s = 0.0;
+    let mut timing = Timing::default();
     for _ in 0..iterations {
-        rollout_s += trainer.iterate()?.rollout_s;
+        timing.add(&trainer.iterate()?.timing);
     }
     let seconds = start.elapsed().as_secs_f64();
     let env_steps = iterations as u64 * config.batch_steps();
     let sps = env_steps as f64 / seconds;
+    let flops = trainer.flops_per_env_step();
+    let gflops = flops as f64 * sps / 1e9;
+    let per_thread = matmul_gflops();
     Ok(BenchReport {
         env: config.env.clone(),
         algo: config.algo.clone(),
@@ -533,12 +577,20 @@ pub fn bench(config: Config, iterations: usize) -> Result<BenchReport, Error> {
         rollout_len: config.rollout_len,
         hidden: config.network.hidden,
         gru: config.network.gru,
+        epochs: config.ppo.epochs,
+        threads: config.threads,
+        fused: trainer.is_fused(),
         iterations,
         env_steps,
         seconds,
         env_steps_per_s: sps,
         belief_flops_per_decision: trainer.belief_flops_per_decision(),
         agent_steps_per_s: sps * trainer.spec().n_agents as f64,
-        rollout_fraction: rollout_s / seconds,
+        rollout_fraction: timing.rollout_s() / seconds,
+        flops_per_env_step: flops,
+        gflops,
+        matmul_gflops_per_thread: per_thread,
+        ceiling_fraction: gflops / (per_thread * config.threads as f64),
+        timing,
     })
 }

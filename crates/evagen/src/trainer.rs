@@ -136,6 +136,46 @@ impl EpisodeSummary {
     }
 }
 
+/// Wall seconds of one iteration, by phase.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Timing {
+    /// Stepping the training envs.
+    pub env_s: f64,
+    /// Acting: building inputs, network forwards, sampling, storing the rollout (EVA-Gen's
+    /// belief sampling excluded).
+    pub act_s: f64,
+    /// EVA-Gen's belief sampling and messages while acting.
+    pub belief_s: f64,
+    /// Bonus, GAE and sample weights.
+    pub advantage_s: f64,
+    /// EVA-Gen's learner: diffusion model, messenger, sample weights.
+    pub eva_learn_s: f64,
+    /// The PPO update.
+    pub update_s: f64,
+}
+
+impl Timing {
+    /// Seconds collecting the rollout (env stepping, acting and belief sampling).
+    pub fn rollout_s(&self) -> f64 {
+        self.env_s + self.act_s + self.belief_s
+    }
+
+    /// All phases.
+    pub fn total_s(&self) -> f64 {
+        self.rollout_s() + self.advantage_s + self.eva_learn_s + self.update_s
+    }
+
+    /// Adds `other`'s seconds.
+    pub fn add(&mut self, other: &Timing) {
+        self.env_s += other.env_s;
+        self.act_s += other.act_s;
+        self.belief_s += other.belief_s;
+        self.advantage_s += other.advantage_s;
+        self.eva_learn_s += other.eva_learn_s;
+        self.update_s += other.update_s;
+    }
+}
+
 /// What one training iteration did.
 #[derive(Debug, Clone)]
 pub struct IterStats {
@@ -147,10 +187,8 @@ pub struct IterStats {
     pub train: Option<EpisodeSummary>,
     /// Loss terms of its update.
     pub losses: LossStats,
-    /// Seconds spent collecting the rollout.
-    pub rollout_s: f64,
-    /// Seconds spent in the update.
-    pub update_s: f64,
+    /// Where its wall time went.
+    pub timing: Timing,
     /// EVA-Gen's means (EVA-Gen recipes only).
     pub eva: Option<EvaStats>,
 }
@@ -351,15 +389,9 @@ impl Trainer {
             )?),
             _ => None,
         };
-        let fused = match &model.critic {
-            // The fused loss has no auxiliary term.
-            Critic::Plain(critic)
-                if config.fused && config.device == "flex" && recipe.aux == AuxKind::None =>
-            {
-                Some(FusedLearner::new(&model.actor, critic, config.threads))
-            }
-            _ => None,
-        };
+        // The fused loss has no auxiliary term.
+        let fused = (config.fused && config.device == "flex" && recipe.aux == AuxKind::None)
+            .then(|| FusedLearner::new(&model.actor, &model.critic.nets(), config.threads));
         let optim = AdamConfig::new().with_epsilon(config.ppo.adam_eps as f32).init();
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims {
@@ -430,6 +462,20 @@ impl Trainer {
         self.iteration
     }
 
+    /// The actor-critic's matmul FLOPs per env step: for each of the N agents, one actor and
+    /// one critic forward while acting, and forward + backward (3× a forward) in each of the
+    /// update's epochs. Biases, norms, nonlinearities, bootstrap values and EVA-Gen's own
+    /// networks are not counted.
+    pub fn flops_per_env_step(&self) -> u64 {
+        let per_sample = self.model.actor.matmul_flops_per_row() + self.model.critic.matmul_flops_per_row();
+        self.spec.n_agents as u64 * per_sample * (1 + 3 * self.config.ppo.epochs as u64)
+    }
+
+    /// Whether the fused CPU path runs the actor-critic.
+    pub fn is_fused(&self) -> bool {
+        self.fused.is_some()
+    }
+
     /// EVA-Gen's belief sampler FLOPs per decision (one sample of one agent), if any.
     pub fn belief_flops_per_decision(&self) -> Option<u64> {
         self.eva.as_ref().map(EvaGen::flops_per_decision)
@@ -451,12 +497,17 @@ impl Trainer {
 
     /// One iteration: a rollout of `rollout_len` steps in every env, then a PPO update.
     pub fn iterate(&mut self) -> Result<IterStats, Error> {
+        let mut timing = Timing::default();
         let t0 = Instant::now();
-        let episodes = self.collect();
+        let episodes = self.collect(&mut timing);
+        let t1 = Instant::now();
+        timing.act_s = (t1 - t0).as_secs_f64() - timing.env_s - timing.belief_s;
         self.components.bonus.add(&mut self.rollout);
         let p = &self.config.ppo;
         self.rollout.compute_advantages(p.gamma as f32, p.gae_lambda as f32);
         self.components.weighting.weigh(&mut self.rollout);
+        let t2 = Instant::now();
+        timing.advantage_s = (t2 - t1).as_secs_f64();
         let (sampling, eva) = match (&mut self.eva, &self.model.critic) {
             (Some(learner), Critic::Latent(critic)) => {
                 let (w, stats) = learner.learn(&critic.valid(), &mut self.rollout)?;
@@ -474,24 +525,25 @@ impl Trainer {
             }
             _ => (None, None),
         };
-        let t1 = Instant::now();
+        let t3 = Instant::now();
+        timing.eva_learn_s = (t3 - t2).as_secs_f64();
         let losses = self.update(sampling.as_deref())?;
+        timing.update_s = t3.elapsed().as_secs_f64();
         self.iteration += 1;
         Ok(IterStats {
             env_steps: self.env_steps,
             iteration: self.iteration,
             train: EpisodeSummary::of(&episodes, self.metric_names),
             losses,
-            rollout_s: (t1 - t0).as_secs_f64(),
-            update_s: t1.elapsed().as_secs_f64(),
+            timing,
             eva,
         })
     }
 
     /// Copies the model's parameters into the fused path (after they changed).
     fn refresh_fused(&mut self) {
-        if let (Some(f), Critic::Plain(critic)) = (&mut self.fused, &self.model.critic) {
-            f.refresh(&self.model.actor, critic);
+        if let Some(f) = &mut self.fused {
+            f.refresh(&self.model.actor, &self.model.critic.nets());
         }
     }
 
@@ -512,7 +564,7 @@ impl Trainer {
     }
 
     /// Collects one rollout; returns the episodes that ended during it.
-    fn collect(&mut self) -> Vec<EpisodeMetrics> {
+    fn collect(&mut self, timing: &mut Timing) -> Vec<EpisodeMetrics> {
         let model = self.model.valid();
         let d = self.rollout.dims;
         let (n, e_count, a) = (d.agents, d.envs, d.actions);
@@ -526,7 +578,9 @@ impl Trainer {
             let actor_in = &mut r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in];
             match &mut self.eva {
                 Some(eva) => {
-                    eva.perceive(self.venv.obs(), self.venv.state(), actor_in, Some(s), &mut self.rng)
+                    let start = Instant::now();
+                    eva.perceive(self.venv.obs(), self.venv.state(), actor_in, Some(s), &mut self.rng);
+                    timing.belief_s += start.elapsed().as_secs_f64();
                 }
                 None => write_actor_inputs(
                     &mut self.components,
@@ -579,7 +633,9 @@ impl Trainer {
                 }
             }
             r.values[s..s + per_step].copy_from_slice(&values);
+            let start = Instant::now();
             let finished: Vec<FinishedEpisode> = self.venv.step(&self.scratch.actions).to_vec();
+            timing.env_s += start.elapsed().as_secs_f64();
             ended.extend(finished.iter().map(|f| f.metrics));
             let r = &mut self.rollout;
             for e in 0..e_count {

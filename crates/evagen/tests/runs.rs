@@ -99,6 +99,25 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
 }
 
 #[test]
+fn a_recurrent_run_split_over_two_threads_is_reproducible() {
+    // The fused learner cuts every minibatch into `threads` pieces and adds their gradients
+    // in piece order, so the pool's scheduling cannot change a result.
+    let with = |c: Config| {
+        let mut c = c;
+        c.threads = 2;
+        c.network.gru = true;
+        c.network.chunk_len = 5;
+        c
+    };
+    let (a, b) = (scratch("threads_a"), scratch("threads_b"));
+    let ra = run::train(with(config(3)), &a, &opts(), &mut Silent).unwrap();
+    let rb = run::train(with(config(3)), &b, &opts(), &mut Silent).unwrap();
+    for f in ["train.csv", "eval.csv"] {
+        assert_eq!(read(&ra.dir.join(f)), read(&rb.dir.join(f)), "{f} differs between identical runs");
+    }
+}
+
+#[test]
 fn interrupt_checkpoints_and_resume_finishes_and_bad_checkpoints_are_refused() {
     let dir = scratch("stop");
     let stop = RunOptions { command: "test".into(), stop: Arc::new(AtomicBool::new(true)) };

@@ -467,8 +467,15 @@ impl FusedNet {
 
     /// Backward pass of the tape's last forward pass: adds to `grads` (this net's layout) the
     /// gradient of a loss whose gradient with respect to the outputs is `d_out` `[rows × out]`.
-    /// The inputs and the initial hidden state get no gradient.
-    pub fn backward(&self, tape: &mut Tape, d_out: &[f32], grads: &mut [f32]) {
+    /// The initial hidden state gets no gradient; the inputs get theirs in `d_input` when
+    /// asked (chained networks), `[rows × in]`.
+    pub fn backward(
+        &self,
+        tape: &mut Tape,
+        d_out: &[f32],
+        grads: &mut [f32],
+        d_input: Option<&mut Vec<f32>>,
+    ) {
         assert_eq!(grads.len(), self.params.len(), "gradient layout");
         let rows = d_out.len() / self.head.output;
         let mut da = std::mem::take(&mut tape.grad_a);
@@ -493,7 +500,8 @@ impl FusedNet {
                 0 => &tape.input,
                 _ => tape.layers[l - 1].out(),
             };
-            let dx = (l > 0 || self.input_norm.is_some()).then(|| scratch(&mut db, rows * d.input));
+            let dx = (l > 0 || self.input_norm.is_some() || d_input.is_some())
+                .then(|| scratch(&mut db, rows * d.input));
             self.dense_back(d, x, dy, grads, dx);
             std::mem::swap(&mut da, &mut db);
         }
@@ -505,6 +513,11 @@ impl FusedNet {
                 grads,
                 scratch(&mut db, rows * n.features),
             );
+            std::mem::swap(&mut da, &mut db);
+        }
+        if let Some(out) = d_input {
+            out.clear();
+            out.extend_from_slice(&da[..rows * self.input_width()]);
         }
         tape.grad_a = da;
         tape.grad_b = db;
@@ -684,10 +697,13 @@ mod tests {
             keep: t3(&case.keep, [agents, rows, 1]),
             len,
         });
-        let (out, h_last) = case.net.forward(t3(&case.x, [agents, rows, INPUT]), rec);
+        let x = t3(&case.x, [agents, rows, INPUT]).require_grad();
+        let (out, h_last) = case.net.forward(x.clone(), rec);
         let want_out: Vec<f32> = out.clone().into_data().try_into_vec().unwrap();
         let loss = (out * t3(&case.coef, [agents, rows, OUTPUT])).sum();
-        let grads = GradientsParams::from_grads(loss.backward(), &case.net);
+        let grads = loss.backward();
+        let want_dx: Vec<f32> = x.grad(&grads).expect("input gradient").into_data().try_into_vec().unwrap();
+        let grads = GradientsParams::from_grads(grads, &case.net);
 
         let fused = FusedNet::of(&case.net);
         let mut tape = Tape::default();
@@ -701,8 +717,9 @@ mod tests {
             fused.final_hidden(&tape, &mut got);
             assert_close("final state", &got, &h.into_data().try_into_vec::<f32>().unwrap(), 1e-5);
         }
-        let mut g = vec![0.0; fused.len()];
-        fused.backward(&mut tape, &case.coef, &mut g);
+        let (mut g, mut dx) = (vec![0.0; fused.len()], Vec::new());
+        fused.backward(&mut tape, &case.coef, &mut g, Some(&mut dx));
+        assert_close("input gradient", &dx, &want_dx, 2e-4);
         for s in &fused.slots {
             let want: Vec<f32> =
                 grads.get::<3>(s.id).expect("a gradient").into_data().try_into_vec().unwrap();
@@ -746,7 +763,7 @@ mod tests {
         let mut tape = Tape::default();
         run_fused(&fused, &case, &mut tape);
         let mut g = vec![0.0; fused.len()];
-        fused.backward(&mut tape, &case.coef, &mut g);
+        fused.backward(&mut tape, &case.coef, &mut g, None);
         let h = 1e-2;
         for s in &fused.slots {
             let len: usize = s.dims.iter().product();

@@ -378,6 +378,23 @@ pub enum Critic {
 }
 
 impl Critic {
+    /// The networks that compute a value, in order: a plain critic's one net, or the latent
+    /// critic's encoder then head.
+    pub fn nets(&self) -> Vec<&Net> {
+        match self {
+            Critic::Plain(net) => vec![net],
+            Critic::Latent(c) => vec![&c.encoder, &c.head],
+        }
+    }
+
+    /// Matrix-multiply FLOPs of one input row (see [`Net::matmul_flops_per_row`]).
+    pub fn matmul_flops_per_row(&self) -> u64 {
+        match self {
+            Critic::Plain(net) => net.matmul_flops_per_row(),
+            Critic::Latent(c) => c.encoder.matmul_flops_per_row() + c.head.matmul_flops_per_row(),
+        }
+    }
+
     /// Values `[N, L·B, 1]` of agent-major inputs `[N, L·B, F]`, as [`Net::forward`].
     pub fn forward(&self, x: Tensor<3>, rec: Option<Recurrence>) -> (Tensor<3>, Option<Tensor<3>>) {
         match self {

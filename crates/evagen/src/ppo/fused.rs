@@ -1,5 +1,6 @@
-//! The PPO minibatch gradient without autodiff: the actor and critic as [`FusedNet`]s, the
-//! loss of [`super::loss_grad`], and the minibatch split by sequences over worker threads.
+//! The PPO minibatch gradient without autodiff: the actor and the critic as [`FusedNet`]s (a
+//! plain critic is one net, EVA-Gen's V_ω(φ(s)) the chain encoder → head), the loss of
+//! [`super::loss_grad`], and the minibatch split by sequences over worker threads.
 //!
 //! A minibatch's units (sequences) are cut into `parts` contiguous pieces; each piece is
 //! gathered, run forward and backward by its own worker with its own buffers, and the
@@ -22,18 +23,21 @@ use crate::nn::fused::{FusedNet, Sequence, Tape};
 struct Worker {
     batch: HostBatch,
     actor: Tape,
-    critic: Tape,
+    /// One tape per net of the critic chain.
+    critic: Vec<Tape>,
     d_logits: Vec<f32>,
+    /// The gradient flowing down the critic chain.
     d_values: Vec<f32>,
+    d_next: Vec<f32>,
     actor_grads: Vec<f32>,
-    critic_grads: Vec<f32>,
+    critic_grads: Vec<Vec<f32>>,
     sums: LossSums,
 }
 
 /// What one piece of a minibatch needs besides its units.
 struct Job<'a> {
     actor: &'a FusedNet,
-    critic: &'a FusedNet,
+    critic: &'a [FusedNet],
     rollout: &'a Rollout,
     len: usize,
     old_values: &'a [f32],
@@ -62,16 +66,32 @@ impl Worker {
         };
         policy_grad(&samples, job.coefs, job.scale, &mut self.d_logits, &mut self.sums);
         reset(&mut self.actor_grads, job.actor.len());
-        job.actor.backward(&mut self.actor, &self.d_logits, &mut self.actor_grads);
+        job.actor.backward(&mut self.actor, &self.d_logits, &mut self.actor_grads, None);
 
-        job.critic.forward(&b.critic_in, n, seq(&b.critic_h0), &mut self.critic);
-        let values = self.critic.output();
+        let chain = job.critic.len();
+        self.critic.resize_with(chain, Tape::default);
+        self.critic_grads.resize_with(chain, Vec::new);
+        for (k, net) in job.critic.iter().enumerate() {
+            let (done, rest) = self.critic.split_at_mut(k);
+            let x = done.last().map_or(&b.critic_in[..], |t| t.output());
+            let seq = (net.hidden() > 0).then_some(Sequence {
+                h0: &b.critic_h0,
+                keep: Some(&b.keep),
+                len: job.len,
+            });
+            net.forward(x, n, seq, &mut rest[0]);
+        }
+        let values = self.critic[chain - 1].output();
         self.d_values.resize(values.len(), 0.0);
         let samples =
             ValueSamples { values, old_values: &b.old_values, targets: &b.targets, weights: &b.weights };
         value_grad(&samples, job.coefs, job.scale, &mut self.d_values, &mut self.sums);
-        reset(&mut self.critic_grads, job.critic.len());
-        job.critic.backward(&mut self.critic, &self.d_values, &mut self.critic_grads);
+        for (k, net) in job.critic.iter().enumerate().rev() {
+            reset(&mut self.critic_grads[k], net.len());
+            let d_input = (k > 0).then_some(&mut self.d_next);
+            net.backward(&mut self.critic[k], &self.d_values, &mut self.critic_grads[k], d_input);
+            std::mem::swap(&mut self.d_values, &mut self.d_next);
+        }
     }
 }
 
@@ -85,21 +105,22 @@ fn reset(v: &mut Vec<f32>, len: usize) {
 pub struct FusedLearner {
     /// The policy network.
     pub actor: FusedNet,
-    /// The value network.
-    pub critic: FusedNet,
+    /// The value network: one net, or a chain whose outputs feed the next.
+    pub critic: Vec<FusedNet>,
     workers: Vec<Worker>,
     actor_grads: Vec<f32>,
-    critic_grads: Vec<f32>,
+    critic_grads: Vec<Vec<f32>>,
     actor_tape: Tape,
     critic_tape: Tape,
 }
 
 impl FusedLearner {
-    /// Copies of `actor` and `critic`; minibatches are cut into `parts` pieces.
-    pub fn new(actor: &Net, critic: &Net, parts: usize) -> FusedLearner {
+    /// Copies of `actor` and of the critic chain `critic`; minibatches are cut into `parts`
+    /// pieces.
+    pub fn new(actor: &Net, critic: &[&Net], parts: usize) -> FusedLearner {
         FusedLearner {
             actor: FusedNet::of(actor),
-            critic: FusedNet::of(critic),
+            critic: critic.iter().map(|c| FusedNet::of(c)).collect(),
             workers: (0..parts.max(1)).map(|_| Worker::default()).collect(),
             actor_grads: Vec::new(),
             critic_grads: Vec::new(),
@@ -113,15 +134,19 @@ impl FusedLearner {
         self.actor.step(&mut self.actor_tape, x, agents, h)
     }
 
-    /// One step of the critic over agent-major rows (normalised values).
+    /// One step of the critic chain over agent-major rows (normalised values).
     pub fn value(&mut self, x: &[f32], agents: usize, h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
-        self.critic.step(&mut self.critic_tape, x, agents, h)
+        let (mut out, mut h_out) = (x.to_vec(), None);
+        for net in &self.critic {
+            (out, h_out) = net.step(&mut self.critic_tape, &out, agents, h.filter(|_| net.hidden() > 0));
+        }
+        (out, h_out)
     }
 
-    /// Copies the current parameters of `actor` and `critic` in.
-    pub fn refresh(&mut self, actor: &Net, critic: &Net) {
+    /// Copies the current parameters of `actor` and of the critic chain in.
+    pub fn refresh(&mut self, actor: &Net, critic: &[&Net]) {
         self.actor.refresh(actor);
-        self.critic.refresh(critic);
+        self.critic.iter_mut().zip(critic).for_each(|(f, c)| f.refresh(c));
     }
 
     /// Computes the gradient of the PPO loss of the minibatch `units` of `rollout` (see
@@ -151,11 +176,16 @@ impl FusedLearner {
         let busy = &mut self.workers[..pieces.len()];
         busy.par_iter_mut().zip(&pieces).for_each(|(w, units)| w.run(&job, units));
         reset(&mut self.actor_grads, self.actor.len());
-        reset(&mut self.critic_grads, self.critic.len());
+        self.critic_grads.resize_with(self.critic.len(), Vec::new);
+        for (g, net) in self.critic_grads.iter_mut().zip(&self.critic) {
+            reset(g, net.len());
+        }
         let mut sums = LossSums::default();
         for w in busy.iter() {
             self.actor_grads.iter_mut().zip(&w.actor_grads).for_each(|(t, g)| *t += g);
-            self.critic_grads.iter_mut().zip(&w.critic_grads).for_each(|(t, g)| *t += g);
+            for (total, part) in self.critic_grads.iter_mut().zip(&w.critic_grads) {
+                total.iter_mut().zip(part).for_each(|(t, g)| *t += g);
+            }
             sums.add(&w.sums);
         }
         (sums, samples)
@@ -165,14 +195,17 @@ impl FusedLearner {
     /// [`super::clip_global_norm`]) and registers it into `out` on `device`; returns the norm
     /// before clipping.
     pub fn clip_and_register(&mut self, max_norm: f32, device: &Device, out: &mut GradientsParams) -> f32 {
-        let grads = self.actor_grads.iter().chain(&self.critic_grads);
+        let grads = self.actor_grads.iter().chain(self.critic_grads.iter().flatten());
         let norm = grads.map(|g| f64::from(*g) * f64::from(*g)).sum::<f64>().sqrt() as f32;
         if norm > max_norm {
             let scale = max_norm / (norm + 1e-6);
-            self.actor_grads.iter_mut().chain(&mut self.critic_grads).for_each(|g| *g *= scale);
+            let grads = self.actor_grads.iter_mut().chain(self.critic_grads.iter_mut().flatten());
+            grads.for_each(|g| *g *= scale);
         }
         self.actor.register(&self.actor_grads, device, out);
-        self.critic.register(&self.critic_grads, device, out);
+        for (net, g) in self.critic.iter().zip(&self.critic_grads) {
+            net.register(g, device, out);
+        }
         norm
     }
 }
@@ -181,7 +214,8 @@ impl FusedLearner {
 mod tests {
     use super::*;
     use crate::envs::EnvRng;
-    use crate::nn::{Activation, ActorCritic, Critic, Init, NetConfig};
+    use crate::eva::latent::LatentConfig;
+    use crate::nn::{Activation, ActorCritic, Init, NetConfig};
     use crate::ppo::loss::ValueLoss;
     use crate::ppo::{Dims, MiniBatch};
     use burn::module::list_param_ids;
@@ -215,14 +249,14 @@ mod tests {
 
     /// The fused learner's gradient (cut into `parts`) equals burn's autodiff of the same
     /// minibatch, parameter by parameter, and so do the loss means.
-    fn matches_autodiff(c: NetConfig, parts: usize) {
+    fn matches_autodiff(c: NetConfig, latent: Option<LatentConfig>, parts: usize) {
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims { steps: 8, envs: 3, agents: 2, actor_in: 4, critic_in: 5, actions: 3, hidden };
         let mut rng = EnvRng::seed_from_u64(17);
         let r = rollout(dims, &mut rng);
         let device = burn::tensor::Device::flex().autodiff();
-        let model = ActorCritic::new(&mut Init::new(&mut rng, &device), 2, 4, 5, 3, &c, None).unwrap();
-        let Critic::Plain(critic) = &model.critic else { unreachable!() };
+        let model =
+            ActorCritic::new(&mut Init::new(&mut rng, &device), 2, 4, 5, 3, &c, latent.as_ref()).unwrap();
         let values: Vec<f32> = (0..dims.samples()).map(|k| (k % 5) as f32 * 0.3 - 0.6).collect();
         let targets: Vec<f32> = (0..dims.samples()).map(|k| (k % 9) as f32 * 2.0 - 8.0).collect();
         let len = if c.gru { 4 } else { 1 };
@@ -237,7 +271,7 @@ mod tests {
             entropy_coef: 0.05,
         };
 
-        let mut fused = FusedLearner::new(&model.actor, critic, parts);
+        let mut fused = FusedLearner::new(&model.actor, &model.critic.nets(), parts);
         let (sums, samples) = fused.gradients(&r, &units, len, &values, &targets, &coefs);
         let mut got = GradientsParams::new();
         fused.clip_and_register(f32::INFINITY, &Device::flex(), &mut got);
@@ -259,13 +293,20 @@ mod tests {
 
     #[test]
     fn per_agent_mlp_gradient_equals_autodiff_in_two_parts() {
-        matches_autodiff(NetConfig { hidden: 8, shared_actor: false, ..NetConfig::default() }, 2);
+        matches_autodiff(NetConfig { hidden: 8, shared_actor: false, ..NetConfig::default() }, None, 2);
     }
 
     #[test]
     fn shared_gru_gradient_equals_autodiff_over_chunks_with_resets() {
         let c = NetConfig { hidden: 8, gru: true, activation: Activation::Tanh, ..NetConfig::default() };
-        matches_autodiff(c.clone(), 1);
-        matches_autodiff(c, 3);
+        matches_autodiff(c.clone(), None, 1);
+        matches_autodiff(c, None, 3);
+    }
+
+    #[test]
+    fn latent_critic_chain_gradient_equals_autodiff() {
+        let c = NetConfig { hidden: 8, ..NetConfig::default() };
+        let latent = LatentConfig { dim: 3, net: c.clone(), ..LatentConfig::default() };
+        matches_autodiff(c, Some(latent), 2);
     }
 }
