@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use toml::Value;
 
-use crate::error::Error;
+use crate::error::{Error, nearest};
 use crate::eva::config::EvaConfig;
 use crate::nn::NetConfig;
 use crate::ppo::loss::ValueLoss;
@@ -159,16 +159,6 @@ impl Default for Config {
             eva: EvaConfig::default(),
         }
     }
-}
-
-/// The nearest of `valid` to `name` if it is close (edit distance ≤ half its length).
-pub fn nearest(name: &str, valid: &[String]) -> Option<String> {
-    valid
-        .iter()
-        .map(|v| (strsim::levenshtein(name, v), v))
-        .min_by_key(|(d, _)| *d)
-        .filter(|(d, _)| *d <= name.len().max(3) / 2)
-        .map(|(_, v)| v.clone())
 }
 
 /// Every dotted key of a TOML table, leaves only.
@@ -389,7 +379,7 @@ impl Config {
                 &format!("must be at most the {units} sequences of a rollout"),
             ));
         }
-        crate::trainer::device(&self.device)?;
+        crate::device::device(&self.device)?;
         Recipe::by_name(&self.algo)?;
         crate::envs::make_env(&self.env)?;
         Ok(())

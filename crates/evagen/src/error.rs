@@ -102,3 +102,13 @@ impl Error {
         move |source| Error::Io { action, path, source }
     }
 }
+
+/// The nearest of `valid` to `name` if it is close (edit distance ≤ half its length).
+pub fn nearest(name: &str, valid: &[String]) -> Option<String> {
+    valid
+        .iter()
+        .map(|v| (strsim::levenshtein(name, v), v))
+        .min_by_key(|(d, _)| *d)
+        .filter(|(d, _)| *d <= name.len().max(3) / 2)
+        .map(|(_, v)| v.clone())
+}

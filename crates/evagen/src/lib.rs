@@ -1,6 +1,7 @@
 //! evagen: EVA-Gen and its baselines as recipes over one PPO core.
 //!
-//! - [`nn`]: the networks (MLP, GRU, actor-critic) on burn;
+//! - [`nn`]: the networks (MLP, LayerNorm, GRU) on burn, and their fused CPU twin;
+//! - [`model`]: the actor and its critic (plain or EVA-Gen's latent one);
 //! - [`ppo`]: rollout storage, GAE, value normalisation, the clipped loss;
 //! - [`components`] and [`recipe`]: the component slots and the table of algorithms;
 //! - [`config`], [`trainer`], [`checkpoint`], [`run`]: the experiment runner.
@@ -18,8 +19,10 @@ pub use evagen_envs as envs;
 pub mod checkpoint;
 pub mod components;
 pub mod config;
+pub mod device;
 pub mod error;
 pub mod eva;
+pub mod model;
 pub mod nn;
 pub mod ppo;
 pub mod recipe;

@@ -154,7 +154,7 @@ impl Recipe {
             let valid: Vec<String> = RECIPES.iter().map(|r| r.name.to_string()).collect();
             Error::UnknownAlgo {
                 name: name.to_string(),
-                suggestion: crate::config::nearest(name, &valid),
+                suggestion: crate::error::nearest(name, &valid),
                 valid,
             }
         })

@@ -23,13 +23,15 @@ use serde::{Deserialize, Serialize};
 use crate::checkpoint;
 use crate::components::{Components, write_one_hot};
 use crate::config::{Config, EvalPolicy};
+use crate::device::device;
 use crate::envs::{
     EnvError, EnvRng, EnvSpec, EpisodeMetrics, FinishedEpisode, MultiAgentEnv, VecEnv, derive_seed, make_env,
 };
 use crate::error::Error;
 use crate::eva::learner::{EvaGen, EvaStats};
 use crate::eva::weighted::WeightedSampler;
-use crate::nn::{ActorCritic, Critic, Init, Recurrence};
+use crate::model::{ActorCritic, Critic};
+use crate::nn::{Init, Recurrence};
 use crate::ppo::dist::{greedy, masked_log_softmax, sample};
 use crate::ppo::fused::FusedLearner;
 use crate::ppo::loss::LossCoefs;
@@ -51,26 +53,6 @@ const ENV_STREAM: u64 = 3;
 const EVAL_STREAM: u64 = 4;
 const EVA_STREAM: u64 = 5;
 const EVAL_ACTION_STREAM: u64 = 6;
-
-/// The tensor device called `name` (`flex`; `cuda` and `wgpu` with those cargo features).
-pub fn device(name: &str) -> Result<Device, Error> {
-    match name {
-        "flex" => Ok(Device::flex()),
-        #[cfg(feature = "cuda")]
-        "cuda" => Ok(Device::cuda(0)),
-        #[cfg(feature = "wgpu")]
-        "wgpu" => Ok(Device::wgpu(Default::default())),
-        other => Err(Error::InvalidValue {
-            key: "device".into(),
-            value: other.to_string(),
-            reason: format!(
-                "this build has: flex{}{}",
-                if cfg!(feature = "cuda") { ", cuda" } else { "" },
-                if cfg!(feature = "wgpu") { ", wgpu" } else { "" }
-            ),
-        }),
-    }
-}
 
 /// Caps the global rayon pool the CPU backend computes on (first call wins).
 fn cap_threads(threads: usize) {
@@ -713,7 +695,7 @@ impl Trainer {
 
     /// The PPO loss terms of one minibatch under the current model, with the aux term.
     fn loss(&self, mb: &MiniBatch) -> crate::ppo::loss::LossTerms {
-        let mut terms = mb.loss(&self.model, &self.coefs());
+        let mut terms = self.model.loss(mb, &self.coefs());
         if let Some(aux) = self.components.aux.loss(mb) {
             terms.total = terms.total + aux;
         }

@@ -1,5 +1,5 @@
-//! The project's network interface: grouped dense layers, LayerNorm, MLP, GRU and the
-//! actor-critic pair, on burn.
+//! The project's network interface: grouped dense layers, LayerNorm, MLP and GRU on burn,
+//! with a fused CPU twin of the same networks ([`fused`]).
 //!
 //! Every layer has a leading *group* dimension `G`: `G = 1` is one network shared by all agents
 //! (MAPPO's parameter sharing), `G = N` gives every agent its own weights in one batched matmul.
@@ -21,8 +21,6 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::envs::EnvRng;
-use crate::error::Error;
-use crate::eva::latent::{LatentConfig, LatentCritic};
 
 /// Hidden-layer nonlinearity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -363,78 +361,6 @@ impl Net {
         let out = self.head.forward(features);
         let width = out.dims()[2];
         (out.reshape([n, rows, width]), h)
-    }
-}
-
-/// A value network: a plain [`Net`] on the critic input, or EVA-Gen's V_ω(φ(s)).
-// One critic per run, so the size of the larger variant does not matter.
-#[allow(clippy::large_enum_variant)]
-#[derive(Module, Debug)]
-pub enum Critic {
-    /// One network on the critic input (feed-forward or recurrent).
-    Plain(Net),
-    /// The latent encoder φ and the head V_ω (feed-forward).
-    Latent(LatentCritic),
-}
-
-impl Critic {
-    /// The networks that compute a value, in order: a plain critic's one net, or the latent
-    /// critic's encoder then head.
-    pub fn nets(&self) -> Vec<&Net> {
-        match self {
-            Critic::Plain(net) => vec![net],
-            Critic::Latent(c) => vec![&c.encoder, &c.head],
-        }
-    }
-
-    /// Matrix-multiply FLOPs of one input row (see [`Net::matmul_flops_per_row`]).
-    pub fn matmul_flops_per_row(&self) -> u64 {
-        match self {
-            Critic::Plain(net) => net.matmul_flops_per_row(),
-            Critic::Latent(c) => c.encoder.matmul_flops_per_row() + c.head.matmul_flops_per_row(),
-        }
-    }
-
-    /// Values `[N, L·B, 1]` of agent-major inputs `[N, L·B, F]`, as [`Net::forward`].
-    pub fn forward(&self, x: Tensor<3>, rec: Option<Recurrence>) -> (Tensor<3>, Option<Tensor<3>>) {
-        match self {
-            Critic::Plain(net) => net.forward(x, rec),
-            Critic::Latent(c) => {
-                let [n, rows, f] = x.dims();
-                (c.value(c.encode(x.reshape([n * rows, f]))).reshape([n, rows, 1]), None)
-            }
-        }
-    }
-}
-
-/// The actor (logits over actions) and the critic (one value) trained together.
-#[derive(Module, Debug)]
-pub struct ActorCritic {
-    /// Policy network.
-    pub actor: Net,
-    /// Value network (always shared across agents; a plain critic's input carries the agent id).
-    pub critic: Critic,
-}
-
-impl ActorCritic {
-    /// Builds both networks; the actor has `n_agents` groups unless `c.shared_actor`. With
-    /// `latent` the critic is a [`LatentCritic`] on the `critic_in`-wide state.
-    pub fn new(
-        init: &mut Init<'_>,
-        n_agents: usize,
-        actor_in: usize,
-        critic_in: usize,
-        n_actions: usize,
-        c: &NetConfig,
-        latent: Option<&LatentConfig>,
-    ) -> Result<Self, Error> {
-        let actor_groups = if c.shared_actor { 1 } else { n_agents };
-        let actor = Net::new(init, actor_groups, actor_in, n_actions, 0.01, c);
-        let critic = match latent {
-            Some(l) => Critic::Latent(LatentCritic::new(init, critic_in, l)?),
-            None => Critic::Plain(Net::new(init, 1, critic_in, 1, 1.0, c)),
-        };
-        Ok(ActorCritic { actor, critic })
     }
 }
 

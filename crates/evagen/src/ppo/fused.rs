@@ -214,8 +214,7 @@ impl FusedLearner {
 mod tests {
     use super::*;
     use crate::envs::EnvRng;
-    use crate::eva::latent::LatentConfig;
-    use crate::nn::{Activation, ActorCritic, Init, NetConfig};
+    use crate::nn::{Activation, Init, NetConfig};
     use crate::ppo::loss::ValueLoss;
     use crate::ppo::{Dims, MiniBatch};
     use burn::module::list_param_ids;
@@ -248,15 +247,23 @@ mod tests {
     }
 
     /// The fused learner's gradient (cut into `parts`) equals burn's autodiff of the same
-    /// minibatch, parameter by parameter, and so do the loss means.
-    fn matches_autodiff(c: NetConfig, latent: Option<LatentConfig>, parts: usize) {
+    /// minibatch, parameter by parameter, and so do the loss means. With `chain` the critic is
+    /// two nets, the first's outputs feeding the second (EVA-Gen's encoder → head).
+    fn matches_autodiff(c: NetConfig, chain: bool, parts: usize) {
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims { steps: 8, envs: 3, agents: 2, actor_in: 4, critic_in: 5, actions: 3, hidden };
         let mut rng = EnvRng::seed_from_u64(17);
         let r = rollout(dims, &mut rng);
         let device = burn::tensor::Device::flex().autodiff();
-        let model =
-            ActorCritic::new(&mut Init::new(&mut rng, &device), 2, 4, 5, 3, &c, latent.as_ref()).unwrap();
+        let mut init = Init::new(&mut rng, &device);
+        let groups = if c.shared_actor { 1 } else { 2 };
+        let actor = Net::new(&mut init, groups, 4, 3, 0.01, &c);
+        let critic: Vec<Net> = if chain {
+            let head = NetConfig { input_norm: false, layers: 1, ..c.clone() };
+            vec![Net::new(&mut init, 1, 5, 3, 1.0, &c), Net::new(&mut init, 1, 3, 1, 1.0, &head)]
+        } else {
+            vec![Net::new(&mut init, 1, 5, 1, 1.0, &c)]
+        };
         let values: Vec<f32> = (0..dims.samples()).map(|k| (k % 5) as f32 * 0.3 - 0.6).collect();
         let targets: Vec<f32> = (0..dims.samples()).map(|k| (k % 9) as f32 * 2.0 - 8.0).collect();
         let len = if c.gru { 4 } else { 1 };
@@ -271,42 +278,55 @@ mod tests {
             entropy_coef: 0.05,
         };
 
-        let mut fused = FusedLearner::new(&model.actor, &model.critic.nets(), parts);
+        let mut fused = FusedLearner::new(&actor, &critic.iter().collect::<Vec<_>>(), parts);
         let (sums, samples) = fused.gradients(&r, &units, len, &values, &targets, &coefs);
         let mut got = GradientsParams::new();
         fused.clip_and_register(f32::INFINITY, &Device::flex(), &mut got);
 
         let mb = MiniBatch::gather(&r, &units, len, &values, &targets, &device);
-        let terms = mb.loss(&model, &coefs);
+        let (actor_rec, critic_rec) = match &mb.recurrence {
+            Some((a, c)) => (Some(a.clone()), Some(c.clone())),
+            None => (None, None),
+        };
+        let (logits, _) = actor.forward(mb.actor_in.clone(), actor_rec);
+        let (mut v, _) = critic[0].forward(mb.critic_in.clone(), critic_rec);
+        if chain {
+            v = critic[1].forward(v, None).0;
+        }
+        let terms = mb.loss(logits, v, &coefs);
         let total = terms.total.clone().into_scalar::<f32>();
-        let want = GradientsParams::from_grads(terms.total.backward(), &model);
+        let mut want = terms.total.backward();
         assert!((sums.means(samples, &coefs)[0] - total).abs() < 1e-5 * (1.0 + total.abs()));
-        for id in list_param_ids(&model) {
-            let read = |g: &GradientsParams| -> Vec<f32> {
-                g.get::<3>(id).unwrap().into_data().try_into_vec().unwrap()
-            };
-            for (k, (a, b)) in read(&got).iter().zip(read(&want)).enumerate() {
-                assert!((a - b).abs() < 1e-5 + 2e-4 * b.abs(), "param {id} [{k}]: fused {a} vs autodiff {b}");
+        for net in std::iter::once(&actor).chain(&critic) {
+            let want = GradientsParams::from_module(&mut want, net);
+            for id in list_param_ids(net) {
+                let read = |g: &GradientsParams| -> Vec<f32> {
+                    g.get::<3>(id).unwrap().into_data().try_into_vec().unwrap()
+                };
+                for (k, (a, b)) in read(&got).iter().zip(read(&want)).enumerate() {
+                    assert!(
+                        (a - b).abs() < 1e-5 + 2e-4 * b.abs(),
+                        "param {id} [{k}]: fused {a} vs autodiff {b}"
+                    );
+                }
             }
         }
     }
 
     #[test]
     fn per_agent_mlp_gradient_equals_autodiff_in_two_parts() {
-        matches_autodiff(NetConfig { hidden: 8, shared_actor: false, ..NetConfig::default() }, None, 2);
+        matches_autodiff(NetConfig { hidden: 8, shared_actor: false, ..NetConfig::default() }, false, 2);
     }
 
     #[test]
     fn shared_gru_gradient_equals_autodiff_over_chunks_with_resets() {
         let c = NetConfig { hidden: 8, gru: true, activation: Activation::Tanh, ..NetConfig::default() };
-        matches_autodiff(c.clone(), None, 1);
-        matches_autodiff(c, None, 3);
+        matches_autodiff(c.clone(), false, 1);
+        matches_autodiff(c, false, 3);
     }
 
     #[test]
-    fn latent_critic_chain_gradient_equals_autodiff() {
-        let c = NetConfig { hidden: 8, ..NetConfig::default() };
-        let latent = LatentConfig { dim: 3, net: c.clone(), ..LatentConfig::default() };
-        matches_autodiff(c, Some(latent), 2);
+    fn critic_chain_gradient_equals_autodiff() {
+        matches_autodiff(NetConfig { hidden: 8, ..NetConfig::default() }, true, 2);
     }
 }

@@ -15,7 +15,7 @@ use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 pub use gae::ValueNorm;
 pub use storage::{Dims, Rollout};
 
-use crate::nn::{ActorCritic, Recurrence};
+use crate::nn::Recurrence;
 use dist::masked_log_probs;
 use loss::{LossCoefs, LossInput, LossTerms, ppo_loss};
 
@@ -170,16 +170,11 @@ impl MiniBatch {
         }
     }
 
-    /// The PPO loss terms of this minibatch under `model` (burn's autodiff path).
-    pub fn loss(&self, model: &ActorCritic, coefs: &LossCoefs) -> LossTerms {
-        let (actor_rec, critic_rec) = match &self.recurrence {
-            Some((a, c)) => (Some(a.clone()), Some(c.clone())),
-            None => (None, None),
-        };
-        let (logits, _) = model.actor.forward(self.actor_in.clone(), actor_rec);
+    /// The PPO loss terms of this minibatch for the networks' outputs: `logits [N, L·B, A]`
+    /// and `values [N, L·B, 1]` (burn's autodiff path).
+    pub fn loss(&self, logits: Tensor<3>, values: Tensor<3>, coefs: &LossCoefs) -> LossTerms {
         let [n, rows, a] = logits.dims();
         let log_probs = masked_log_probs(logits.reshape([n * rows, a]), self.unavailable.clone());
-        let (values, _) = model.critic.forward(self.critic_in.clone(), critic_rec);
         ppo_loss(
             LossInput {
                 log_probs,
