@@ -16,7 +16,8 @@ use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 
 use super::kernels::{
-    NormTape, dense_backward, dense_forward, layer_norm_backward, layer_norm_forward, sigmoid, tanh,
+    NormTape, dense_backward, dense_forward, gru_carry, gru_gates, gru_gates_backward, layer_norm_backward,
+    layer_norm_forward,
 };
 use super::{Activation, Dense, LayerNorm, Net};
 
@@ -411,23 +412,14 @@ impl FusedNet {
                 }
                 let gates = r0 * 3 * h..(r0 + b) * 3 * h;
                 dense_forward(&t.h_in[block.clone()], wh, bh, &mut t.gh[gates.clone()]);
-                for r in 0..b {
-                    let (gi, gh) = (&t.gi[(r0 + r) * 3 * h..], &t.gh[(r0 + r) * 3 * h..]);
-                    let gate = &mut t.gates[(r0 + r) * 3 * h..(r0 + r + 1) * 3 * h];
-                    let (hin, hnew) = (
-                        &t.h_in[(r0 + r) * h..(r0 + r + 1) * h],
-                        &mut t.h_new[(r0 + r) * h..(r0 + r + 1) * h],
-                    );
-                    for j in 0..h {
-                        let rg = sigmoid(gi[j] + gh[j]);
-                        let zg = sigmoid(gi[h + j] + gh[h + j]);
-                        let ng = tanh(gi[2 * h + j] + rg * gh[2 * h + j]);
-                        gate[j] = rg;
-                        gate[h + j] = zg;
-                        gate[2 * h + j] = ng;
-                        hnew[j] = ng + zg * (hin[j] - ng);
-                    }
-                }
+                gru_gates(
+                    h,
+                    &t.gi[gates.clone()],
+                    &t.gh[gates.clone()],
+                    &t.h_in[block.clone()],
+                    &mut t.gates[gates],
+                    &mut t.h_new[block],
+                );
             }
         }
         let mut norm = std::mem::take(&mut t.norm);
@@ -584,31 +576,18 @@ impl FusedNet {
             sized(&mut s.carry, b * h).fill(0.0);
             for l in (0..len).rev() {
                 let r0 = (i * len + l) * b;
-                for r in 0..b {
-                    let k = r0 + r;
-                    let gate = &t.gates[k * 3 * h..(k + 1) * 3 * h];
-                    let gh = &t.gh[k * 3 * h..(k + 1) * 3 * h];
-                    let hin = &t.h_in[k * h..(k + 1) * h];
-                    let (d_gi, d_gh) =
-                        (&mut s.d_gi[k * 3 * h..(k + 1) * 3 * h], &mut s.d_gh[k * 3 * h..(k + 1) * 3 * h]);
-                    for j in 0..h {
-                        let (rg, zg, ng) = (gate[j], gate[h + j], gate[2 * h + j]);
-                        let dh = db[k * h + j] + s.carry[r * h + j];
-                        // h' = n + z·(h − n)
-                        let dn = dh * (1.0 - zg);
-                        let dz = dh * (hin[j] - ng);
-                        s.direct[r * h + j] = dh * zg;
-                        let dan = dn * (1.0 - ng * ng);
-                        let dar = dan * gh[2 * h + j] * rg * (1.0 - rg);
-                        let daz = dz * zg * (1.0 - zg);
-                        d_gi[j] = dar;
-                        d_gi[h + j] = daz;
-                        d_gi[2 * h + j] = dan;
-                        d_gh[j] = dar;
-                        d_gh[h + j] = daz;
-                        d_gh[2 * h + j] = dan * rg;
-                    }
-                }
+                let (block, gates) = (r0 * h..(r0 + b) * h, r0 * 3 * h..(r0 + b) * 3 * h);
+                gru_gates_backward(
+                    h,
+                    &db[block.clone()],
+                    &s.carry,
+                    &t.gates[gates.clone()],
+                    &t.gh[gates.clone()],
+                    &t.h_in[block],
+                    &mut s.d_gi[gates.clone()],
+                    &mut s.d_gh[gates],
+                    &mut s.direct,
+                );
                 let (dw, dbias) = pair_mut(grads, at.hidden.w(g), at.hidden.b(g));
                 dense_backward(
                     &t.h_in[r0 * h..(r0 + b) * h],
@@ -618,12 +597,7 @@ impl FusedNet {
                     dbias,
                     Some(&mut s.through),
                 );
-                for r in 0..b {
-                    let keep = t.keep[r0 + r];
-                    for j in 0..h {
-                        s.carry[r * h + j] = (s.direct[r * h + j] + s.through[r * h + j]) * keep;
-                    }
-                }
+                gru_carry(&s.direct, &s.through, &t.keep[r0..r0 + b], &mut s.carry);
             }
         }
         let x = self.trunk_out(tape);

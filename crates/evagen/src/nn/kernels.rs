@@ -1,6 +1,12 @@
 //! Row-major `f32` kernels of the fused networks ([`super::fused`]): matrix products
-//! (matrixmultiply's `sgemm`), dense layers, LayerNorm and the nonlinearities, forward and
-//! backward, each one pass over caller-owned buffers.
+//! (matrixmultiply's `sgemm`), dense layers, LayerNorm, the nonlinearities and the GRU's gates,
+//! forward and backward, each one pass over caller-owned buffers.
+//!
+//! The element-wise kernels are compiled for AVX-512 and AVX2 besides the baseline and picked
+//! at run time (the `multiversion` crate). Their sums run over eight fixed lanes and no
+//! multiply-add is fused, so every version computes bit-identical results.
+
+use multiversion::multiversion;
 
 use super::Activation;
 
@@ -102,6 +108,7 @@ pub struct NormTape {
 pub const LN_EPS: f32 = 1e-5;
 
 /// Σ a·b with eight independent accumulators, so that the compiler vectorises it.
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0.0f32; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
@@ -115,6 +122,7 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 }
 
 /// Σ a, vectorised as [`dot`].
+#[inline(always)]
 fn sum(a: &[f32]) -> f32 {
     let mut acc = [0.0f32; 8];
     let chunks = a.chunks_exact(8);
@@ -129,6 +137,7 @@ fn sum(a: &[f32]) -> f32 {
 
 /// LayerNorm of the rows of `x` with the biased variance, into `tape` from row `first_row`
 /// on (so that groups with their own γ, β fill one tape).
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl", "x86_64+avx+avx2+fma"))]
 pub fn layer_norm_forward(x: &[f32], gamma: &[f32], beta: &[f32], tape: &mut NormTape, first_row: usize) {
     let f = gamma.len();
     let rows = x.len() / f;
@@ -155,6 +164,7 @@ pub fn layer_norm_forward(x: &[f32], gamma: &[f32], beta: &[f32], tape: &mut Nor
 /// LayerNorm's backward over rows `first_row..` of `tape`: accumulates `dgamma`, `dbeta` and
 /// writes `dx` from the output gradient `dy`.
 #[allow(clippy::too_many_arguments)]
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl", "x86_64+avx+avx2+fma"))]
 pub fn layer_norm_backward(
     dy: &[f32],
     tape: &NormTape,
@@ -190,17 +200,108 @@ pub fn layer_norm_backward(
 impl Activation {
     /// Applies the nonlinearity in place.
     pub fn forward_slice(self, x: &mut [f32]) {
-        match self {
-            Activation::Relu => x.iter_mut().for_each(|v| *v = v.max(0.0)),
-            Activation::Tanh => x.iter_mut().for_each(|v| *v = tanh(*v)),
-        }
+        activate(self, x);
     }
 
     /// Multiplies the gradient `dy` in place by the derivative at the output `y`.
     pub fn backward_slice(self, y: &[f32], dy: &mut [f32]) {
-        match self {
-            Activation::Relu => dy.iter_mut().zip(y).for_each(|(d, &v)| *d = if v > 0.0 { *d } else { 0.0 }),
-            Activation::Tanh => dy.iter_mut().zip(y).for_each(|(d, &v)| *d *= 1.0 - v * v),
+        activate_backward(self, y, dy);
+    }
+}
+
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl", "x86_64+avx+avx2+fma"))]
+fn activate(a: Activation, x: &mut [f32]) {
+    match a {
+        Activation::Relu => x.iter_mut().for_each(|v| *v = v.max(0.0)),
+        Activation::Tanh => x.iter_mut().for_each(|v| *v = tanh(*v)),
+    }
+}
+
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl", "x86_64+avx+avx2+fma"))]
+fn activate_backward(a: Activation, y: &[f32], dy: &mut [f32]) {
+    match a {
+        Activation::Relu => dy.iter_mut().zip(y).for_each(|(d, &v)| *d = if v > 0.0 { *d } else { 0.0 }),
+        Activation::Tanh => dy.iter_mut().zip(y).for_each(|(d, &v)| *d *= 1.0 - v * v),
+    }
+}
+
+/// One GRU step of `b` rows of width `h` (PyTorch's gate equations): from the input
+/// projections `gi [b × 3h]`, the hidden projections `gh [b × 3h]` (both r, z, n) and the
+/// entering state `h_in [b × h]`, writes the gates r, z, n `[b × 3h]` and the new state
+/// `h_new = n + z·(h_in − n)` `[b × h]`.
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl", "x86_64+avx+avx2+fma"))]
+pub fn gru_gates(h: usize, gi: &[f32], gh: &[f32], h_in: &[f32], gates: &mut [f32], h_new: &mut [f32]) {
+    let rows = gi.chunks_exact(3 * h).zip(gh.chunks_exact(3 * h)).zip(gates.chunks_exact_mut(3 * h));
+    for (((gi, gh), gate), (hin, hnew)) in rows.zip(h_in.chunks_exact(h).zip(h_new.chunks_exact_mut(h))) {
+        let (gate_r, rest) = gate.split_at_mut(h);
+        let (gate_z, gate_n) = rest.split_at_mut(h);
+        for j in 0..h {
+            gate_r[j] = sigmoid(gi[j] + gh[j]);
+            gate_z[j] = sigmoid(gi[h + j] + gh[h + j]);
+        }
+        for j in 0..h {
+            gate_n[j] = tanh(gi[2 * h + j] + gate_r[j] * gh[2 * h + j]);
+            hnew[j] = gate_n[j] + gate_z[j] * (hin[j] - gate_n[j]);
+        }
+    }
+}
+
+/// The backward pass of [`gru_gates`] for `b` rows: from the gradient of the new state
+/// (`d_out`, from the step's output, plus `carry`, from the next step), writes the gradients
+/// of the input projections `d_gi`, of the hidden projections `d_gh` (`[b × 3h]`), and the
+/// part of the entering state's gradient that bypasses the hidden projection, `direct` `[b × h]`.
+#[allow(clippy::too_many_arguments)]
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl", "x86_64+avx+avx2+fma"))]
+pub fn gru_gates_backward(
+    h: usize,
+    d_out: &[f32],
+    carry: &[f32],
+    gates: &[f32],
+    gh: &[f32],
+    h_in: &[f32],
+    d_gi: &mut [f32],
+    d_gh: &mut [f32],
+    direct: &mut [f32],
+) {
+    let rows = gates
+        .chunks_exact(3 * h)
+        .zip(gh.chunks_exact(3 * h))
+        .zip(d_gi.chunks_exact_mut(3 * h))
+        .zip(d_gh.chunks_exact_mut(3 * h));
+    let states = d_out
+        .chunks_exact(h)
+        .zip(carry.chunks_exact(h))
+        .zip(h_in.chunks_exact(h))
+        .zip(direct.chunks_exact_mut(h));
+    for ((((gate, gh), dgi), dgh), (((dy, dc), hin), dir)) in rows.zip(states) {
+        for j in 0..h {
+            let (rg, zg, ng) = (gate[j], gate[h + j], gate[2 * h + j]);
+            let dh = dy[j] + dc[j];
+            let dn = dh * (1.0 - zg);
+            let dz = dh * (hin[j] - ng);
+            dir[j] = dh * zg;
+            let dan = dn * (1.0 - ng * ng);
+            let dar = dan * gh[2 * h + j] * rg * (1.0 - rg);
+            let daz = dz * zg * (1.0 - zg);
+            dgi[j] = dar;
+            dgi[h + j] = daz;
+            dgi[2 * h + j] = dan;
+            dgh[j] = dar;
+            dgh[h + j] = daz;
+            dgh[2 * h + j] = dan * rg;
+        }
+    }
+}
+
+/// The gradient flowing into the previous step's state: `(direct + through)·keep` per row,
+/// `keep` being each row's reset mask.
+pub fn gru_carry(direct: &[f32], through: &[f32], keep: &[f32], carry: &mut [f32]) {
+    let h = carry.len() / keep.len();
+    for (((c, d), t), k) in
+        carry.chunks_exact_mut(h).zip(direct.chunks_exact(h)).zip(through.chunks_exact(h)).zip(keep)
+    {
+        for j in 0..h {
+            c[j] = (d[j] + t[j]) * k;
         }
     }
 }
@@ -209,7 +310,7 @@ impl Activation {
 /// 1e-7 of libm's `tanhf`: straight-line arithmetic that the compiler vectorises, where a call
 /// to `tanhf` per element took a third of a GRU update. The minimax coefficients are Eigen's
 /// (`generic_fast_tanh_float`, Eigen/src/Core/arch/Default/GenericPacketMathFunctions.h).
-#[inline]
+#[inline(always)]
 pub fn tanh(x: f32) -> f32 {
     const A: [f32; 7] = [
         4.893_524_6e-3,
@@ -229,7 +330,7 @@ pub fn tanh(x: f32) -> f32 {
 }
 
 /// The logistic function, as ½(1 + tanh(x/2)) with [`tanh`].
-#[inline]
+#[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
     0.5 + 0.5 * tanh(0.5 * x)
 }
