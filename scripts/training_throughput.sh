@@ -6,16 +6,18 @@
 #   env_s act_s belief_s advantage_s eva_learn_s update_s seconds
 # (`-` where the binary does not report a field; a binary from before the time split reports
 # only env-steps/s). Summarise with scripts/throughput_table.sh.
-# Usage: scripts/training_throughput.sh BEFORE_BIN AFTER_BIN [REPEATS] > runs.tsv
+# Usage: scripts/training_throughput.sh BEFORE_BIN AFTER_BIN [REPEATS [WORKLOAD_REGEX]] > runs.tsv
+# (WORKLOAD_REGEX keeps the workloads whose name matches: mlp, ippo-mlp, gru, gud.)
 set -euo pipefail
 before=$1
 after=$2
 repeats=${3:-3}
+only=${4:-.}
 
 mlp="--env pass/CRB --algo mappo"
 # MACE's GRU settings (issue: IPPO, tanh, GRU 64, 10 epochs, 1 minibatch, chunk 10, T = 300).
-gru="--env pass/mace --algo ippo --set network.gru=true --set network.activation=tanh --set ppo.epochs=10
-     --set rollout_len=300 --set ppo.lr=7e-4 --set ppo.gae_lambda=0.97 --set ppo.entropy_coef=0.05"
+gru="--env pass/mace --algo ippo --set network.gru=true --set network.activation=tanh --set ppo.epochs=10"
+gru+=" --set rollout_len=300 --set ppo.lr=7e-4 --set ppo.gae_lambda=0.97 --set ppo.entropy_coef=0.05"
 
 workloads=()
 for threads in 1 2; do
@@ -41,6 +43,7 @@ field() { # field NAME JSON: a top-level or timing number of a pretty-printed re
 
 for w in "${workloads[@]}"; do
   IFS='|' read -r name iters args <<< "$w"
+  [[ $name =~ ^($only)$ ]] || continue
   for ((r = 0; r < repeats; r++)); do
     for which in before after; do
       bin=$before

@@ -1,0 +1,77 @@
+//! Evaluation episodes on fixed seeds, greedy or sampled.
+
+use burn::module::Module;
+use rand::SeedableRng;
+
+use super::rollout::{infer, reset_hidden, transpose, write_actor_inputs};
+use super::{EVA_STREAM, EVAL_ACTION_STREAM, EVAL_STREAM, EpisodeSummary, Trainer};
+use crate::config::EvalPolicy;
+use crate::envs::{EnvRng, EpisodeMetrics, VecEnv, derive_seed};
+use crate::error::Error;
+use crate::ppo::dist::{greedy, masked_log_softmax, sample};
+
+impl Trainer {
+    /// Evaluation under the config's `eval_policy` (greedy by default): one episode in each of
+    /// `episodes` envs seeded from the run seed (the same episodes, and with `sample` the same
+    /// action draws, at every call).
+    pub fn evaluate(&mut self, episodes: usize) -> Result<EpisodeSummary, Error> {
+        let model = self.model.valid();
+        let envs = (0..episodes).map(|_| (self.factory)()).collect::<Result<Vec<_>, _>>()?;
+        let mut venv = VecEnv::new(envs, derive_seed(self.config.seed, EVAL_STREAM), 1);
+        let (n, a) = (self.spec.n_agents, self.spec.n_actions);
+        let width = self.rollout.dims.actor_in;
+        let hidden = self.rollout.dims.hidden;
+        let mut h = vec![0.0; n * episodes * hidden];
+        let mut inputs = vec![0.0; episodes * n * width];
+        let mut actions = vec![0; episodes * n];
+        let mut log_probs = vec![0.0; a];
+        let mut results: Vec<Option<EpisodeMetrics>> = vec![None; episodes];
+        let mut noise =
+            EnvRng::seed_from_u64(derive_seed(derive_seed(self.config.seed, EVAL_STREAM), EVA_STREAM));
+        let mut act_rng = EnvRng::seed_from_u64(derive_seed(
+            derive_seed(self.config.seed, EVAL_STREAM),
+            EVAL_ACTION_STREAM,
+        ));
+        let mut done = vec![false; episodes];
+        while results.iter().any(Option::is_none) {
+            match &mut self.eva {
+                Some(eva) => eva.perceive(venv.obs(), venv.state(), &mut inputs, None, &mut noise),
+                None => write_actor_inputs(
+                    &mut self.components,
+                    &self.spec,
+                    venv.obs(),
+                    &mut self.scratch,
+                    &mut inputs,
+                ),
+            }
+            let x = transpose(&inputs, episodes, n, width);
+            let h_in = (hidden > 0).then_some(&h[..]);
+            let (logits, h_next) = match &mut self.fused {
+                Some(f) => f.act(&x, n, h_in),
+                None => infer(|x, r| model.actor.forward(x, r), &self.device, x, n, width, h_in),
+            };
+            for e in 0..episodes {
+                for i in 0..n {
+                    let row = (i * episodes + e) * a;
+                    let k = (e * n + i) * a;
+                    masked_log_softmax(&logits[row..row + a], &venv.avail()[k..k + a], &mut log_probs);
+                    actions[e * n + i] = match self.config.eval_policy {
+                        EvalPolicy::Greedy => greedy(&log_probs),
+                        EvalPolicy::Sample => sample(&log_probs, &mut act_rng).0,
+                    };
+                }
+            }
+            done.fill(false);
+            for f in venv.step(&actions) {
+                results[f.env].get_or_insert(f.metrics);
+                done[f.env] = true;
+            }
+            if let Some(next) = h_next {
+                h = next;
+                reset_hidden(&mut h, &done, hidden);
+            }
+        }
+        let results: Vec<EpisodeMetrics> = results.into_iter().flatten().collect();
+        Ok(EpisodeSummary::of(&results, self.metric_names).expect("at least one episode"))
+    }
+}

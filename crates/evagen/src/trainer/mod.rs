@@ -1,0 +1,312 @@
+//! One run's learner: rollouts on a [`VecEnv`], PPO updates, evaluation and the state a
+//! checkpoint holds.
+//!
+//! Random streams, all derived from the run seed ([`derive_seed`]): network initialisation,
+//! action sampling + minibatch shuffling (one generator, saved in checkpoints), training envs
+//! (re-seeded from the env-step count at every checkpoint boundary, so a resumed run sees the
+//! same episodes as an uninterrupted one) and evaluation envs (the same seeds at every
+//! evaluation). EVA-Gen adds its learner's stream (replay draws, diffusion and message noise);
+//! its channel losses and DDIM start noise come from the action stream while training and from
+//! a fixed stream at every evaluation.
+
+mod evaluate;
+mod rollout;
+mod state;
+mod stats;
+mod update;
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, ModuleOptimizer};
+use burn::tensor::Device;
+use rand::SeedableRng;
+
+use crate::components::Components;
+use crate::config::Config;
+use crate::device::device;
+use crate::envs::{EnvError, EnvRng, EnvSpec, MultiAgentEnv, VecEnv, derive_seed, make_env};
+use crate::error::Error;
+use crate::eva::learner::EvaGen;
+use crate::model::{ActorCritic, Critic};
+use crate::nn::Init;
+use crate::ppo::fused::FusedLearner;
+use crate::ppo::{Dims, Rollout, ValueNorm};
+use crate::recipe::{AuxKind, Recipe};
+
+pub use stats::{EpisodeSummary, IterStats, LossStats, Timing};
+
+/// Builds one environment of a run.
+pub type EnvFactory = Arc<dyn Fn() -> Result<Box<dyn MultiAgentEnv>, EnvError> + Send + Sync>;
+
+/// A factory for the registry environment `name`.
+pub fn registry_factory(name: &str) -> EnvFactory {
+    let name = name.to_string();
+    Arc::new(move || make_env(&name))
+}
+
+const INIT_STREAM: u64 = 1;
+const TRAIN_STREAM: u64 = 2;
+const ENV_STREAM: u64 = 3;
+const EVAL_STREAM: u64 = 4;
+const EVA_STREAM: u64 = 5;
+const EVAL_ACTION_STREAM: u64 = 6;
+
+/// Caps the global rayon pool the CPU backend computes on (first call wins).
+fn cap_threads(threads: usize) {
+    // An already-built global pool (an earlier run in this process) is kept as it is.
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(threads).build_global();
+}
+
+/// Reusable host buffers of the acting path.
+struct Scratch {
+    features: Vec<f32>,
+    messages: Vec<f32>,
+    actions: Vec<usize>,
+    log_probs: Vec<f32>,
+}
+
+/// A learner with its environments.
+pub struct Trainer {
+    config: Config,
+    components: Components,
+    factory: EnvFactory,
+    spec: EnvSpec,
+    metric_names: &'static [&'static str],
+    device: Device,
+    train_device: Device,
+    model: ActorCritic,
+    optim: ModuleOptimizer,
+    /// EVA-Gen's learner (EVA-Gen recipes only).
+    eva: Option<EvaGen>,
+    /// The fused CPU path for a plain actor-critic (`config.fused` on `flex`), a copy of
+    /// `model`'s parameters refreshed after every optimizer step.
+    fused: Option<FusedLearner>,
+    value_norm: Option<ValueNorm>,
+    rng: EnvRng,
+    venv: VecEnv,
+    rollout: Rollout,
+    /// GRU states, agent-major `[N × E × H]`.
+    actor_h: Vec<f32>,
+    critic_h: Vec<f32>,
+    /// Whether each env's next step starts an episode.
+    starts: Vec<bool>,
+    env_steps: u64,
+    iteration: u64,
+    scratch: Scratch,
+}
+
+/// Sizes of the actor's inputs: features, messages, then the one-hot agent id.
+fn actor_dims(components: &Components, spec: &EnvSpec) -> (usize, usize, usize) {
+    let f = components.perception.dim(spec);
+    let m = components.messenger.dim(spec);
+    (f, m, f + m + spec.n_agents)
+}
+
+impl Trainer {
+    /// A fresh learner for a validated `config`, with envs from `factory`.
+    pub fn new(config: Config, factory: EnvFactory) -> Result<Trainer, Error> {
+        Self::build(config, factory, 0)
+    }
+
+    fn build(config: Config, factory: EnvFactory, env_steps: u64) -> Result<Trainer, Error> {
+        cap_threads(config.threads);
+        let recipe = Recipe::by_name(&config.algo)?;
+        let components = recipe.components();
+        let device = device(&config.device)?;
+        let train_device = device.clone().autodiff();
+        let probe = factory()?;
+        let (spec, metric_names) = (probe.spec().clone(), probe.metric_names());
+        let critic_in = components.critic.dim(&spec);
+        let c = &config.network;
+        let mut init_rng = EnvRng::seed_from_u64(derive_seed(config.seed, INIT_STREAM));
+        let latent = recipe.eva.map(|_| config.eva.latent(c));
+        let actor_in = match recipe.eva {
+            Some(_) => config.eva.actor_dim(&spec),
+            None => actor_dims(&components, &spec).2,
+        };
+        let mut init = Init::new(&mut init_rng, &train_device);
+        let model = ActorCritic::new(
+            &mut init,
+            spec.n_agents,
+            actor_in,
+            critic_in,
+            spec.n_actions,
+            c,
+            latent.as_ref(),
+        )?;
+        let samples = config.rollout_len * config.n_envs * spec.n_agents;
+        let eva = match (recipe.eva, &model.critic) {
+            (Some(kinds), Critic::Latent(lc)) => Some(EvaGen::new(
+                &mut init,
+                &spec,
+                &config.eva,
+                c,
+                kinds,
+                &lc.encoder,
+                samples,
+                derive_seed(config.seed, EVA_STREAM),
+                &device,
+                &train_device,
+            )?),
+            _ => None,
+        };
+        // The fused loss has no auxiliary term.
+        let fused = (config.fused && config.device == "flex" && recipe.aux == AuxKind::None)
+            .then(|| FusedLearner::new(&model.actor, &model.critic.nets(), config.threads));
+        let optim = AdamConfig::new().with_epsilon(config.ppo.adam_eps as f32).init();
+        let hidden = if c.gru { c.hidden } else { 0 };
+        let dims = Dims {
+            steps: config.rollout_len,
+            envs: config.n_envs,
+            agents: spec.n_agents,
+            actor_in,
+            critic_in,
+            actions: spec.n_actions,
+            hidden,
+        };
+        let venv = Self::make_venv(&config, &factory, env_steps)?;
+        let state_len = config.n_envs * spec.n_agents * hidden;
+        Ok(Trainer {
+            value_norm: config.ppo.value_norm.then(|| ValueNorm::new(config.ppo.value_norm_beta)),
+            rng: EnvRng::seed_from_u64(derive_seed(config.seed, TRAIN_STREAM)),
+            rollout: Rollout::new(dims),
+            actor_h: vec![0.0; state_len],
+            critic_h: vec![0.0; state_len],
+            starts: vec![true; config.n_envs],
+            scratch: Scratch {
+                features: Vec::new(),
+                messages: Vec::new(),
+                actions: vec![0; config.n_envs * spec.n_agents],
+                log_probs: vec![0.0; spec.n_actions],
+            },
+            env_steps,
+            iteration: 0,
+            config,
+            components,
+            factory,
+            spec,
+            metric_names,
+            device,
+            train_device,
+            model,
+            optim,
+            eva,
+            fused,
+            venv,
+        })
+    }
+
+    fn make_venv(config: &Config, factory: &EnvFactory, env_steps: u64) -> Result<VecEnv, Error> {
+        let envs = (0..config.n_envs).map(|_| factory()).collect::<Result<Vec<_>, _>>()?;
+        let seed = derive_seed(derive_seed(config.seed, ENV_STREAM), env_steps);
+        Ok(VecEnv::new(envs, seed, 1))
+    }
+
+    /// The run's config.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+    /// The environment's spec.
+    pub fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+    /// Names of the env's episode metrics.
+    pub fn metric_names(&self) -> &'static [&'static str] {
+        self.metric_names
+    }
+    /// Env steps done.
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+    /// Iterations done.
+    pub fn iteration(&self) -> u64 {
+        self.iteration
+    }
+
+    /// The actor-critic's matmul FLOPs per env step: for each of the N agents, one actor and
+    /// one critic forward while acting, and forward + backward (3× a forward) in each of the
+    /// update's epochs. Biases, norms, nonlinearities, bootstrap values and EVA-Gen's own
+    /// networks are not counted.
+    pub fn flops_per_env_step(&self) -> u64 {
+        let per_sample = self.model.actor.matmul_flops_per_row() + self.model.critic.matmul_flops_per_row();
+        self.spec.n_agents as u64 * per_sample * (1 + 3 * self.config.ppo.epochs as u64)
+    }
+
+    /// Whether the fused CPU path runs the actor-critic.
+    pub fn is_fused(&self) -> bool {
+        self.fused.is_some()
+    }
+
+    /// EVA-Gen's belief sampler FLOPs per decision (one sample of one agent), if any.
+    pub fn belief_flops_per_decision(&self) -> Option<u64> {
+        self.eva.as_ref().map(EvaGen::flops_per_decision)
+    }
+
+    /// The per-sample weights of the last rollout's PPO loss (EVA-Gen: ρ; otherwise ones).
+    pub fn sample_weights(&self) -> &[f32] {
+        &self.rollout.weights
+    }
+
+    /// Starts fresh episodes in every training env, seeded from the env-step count.
+    pub fn reseed_envs(&mut self) -> Result<(), Error> {
+        self.venv = Self::make_venv(&self.config, &self.factory, self.env_steps)?;
+        self.starts.fill(true);
+        self.actor_h.fill(0.0);
+        self.critic_h.fill(0.0);
+        Ok(())
+    }
+
+    /// One iteration: a rollout of `rollout_len` steps in every env, then a PPO update.
+    pub fn iterate(&mut self) -> Result<IterStats, Error> {
+        let mut timing = Timing::default();
+        let t0 = Instant::now();
+        let episodes = self.collect(&mut timing);
+        let t1 = Instant::now();
+        timing.act_s = (t1 - t0).as_secs_f64() - timing.env_s - timing.belief_s;
+        self.components.bonus.add(&mut self.rollout);
+        let p = &self.config.ppo;
+        self.rollout.compute_advantages(p.gamma as f32, p.gae_lambda as f32);
+        self.components.weighting.weigh(&mut self.rollout);
+        let t2 = Instant::now();
+        timing.advantage_s = (t2 - t1).as_secs_f64();
+        let (sampling, eva) = match (&mut self.eva, &self.model.critic) {
+            (Some(learner), Critic::Latent(critic)) => {
+                let (w, stats) = learner.learn(&critic.valid(), &mut self.rollout)?;
+                for (loss, value) in [("diffusion", stats.diffusion_loss), ("message KL", stats.kl)] {
+                    if !value.is_finite() {
+                        return Err(Error::NonFiniteLoss {
+                            loss,
+                            value,
+                            step: self.env_steps,
+                            last_checkpoint: None,
+                        });
+                    }
+                }
+                (Some(w), Some(stats))
+            }
+            _ => (None, None),
+        };
+        let t3 = Instant::now();
+        timing.eva_learn_s = (t3 - t2).as_secs_f64();
+        let losses = self.update(sampling.as_deref())?;
+        timing.update_s = t3.elapsed().as_secs_f64();
+        self.iteration += 1;
+        Ok(IterStats {
+            env_steps: self.env_steps,
+            iteration: self.iteration,
+            train: EpisodeSummary::of(&episodes, self.metric_names),
+            losses,
+            timing,
+            eva,
+        })
+    }
+
+    /// Copies the model's parameters into the fused path (after they changed).
+    fn refresh_fused(&mut self) {
+        if let Some(f) = &mut self.fused {
+            f.refresh(&self.model.actor, &self.model.critic.nets());
+        }
+    }
+}

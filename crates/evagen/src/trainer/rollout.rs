@@ -1,0 +1,259 @@
+//! Collecting a rollout: actor and critic inputs, acting, env steps, bootstrap values.
+
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+
+use super::{Scratch, Timing, Trainer, actor_dims};
+use crate::components::{Components, write_one_hot};
+use crate::envs::{EnvSpec, EpisodeMetrics, FinishedEpisode};
+use crate::model::Critic;
+use crate::nn::Recurrence;
+use crate::ppo::dist::{masked_log_softmax, sample};
+
+/// Writes `[E × N × Fa]` actor inputs for the observations `obs` `[E × N × obs_dim]`.
+pub(super) fn write_actor_inputs(
+    components: &mut Components,
+    spec: &EnvSpec,
+    obs: &[f32],
+    scratch: &mut Scratch,
+    out: &mut [f32],
+) {
+    let (fd, md, width) = actor_dims(components, spec);
+    let (n, od) = (spec.n_agents, spec.obs_dim);
+    scratch.features.resize(n * fd, 0.0);
+    scratch.messages.resize(n * md, 0.0);
+    for (env_obs, env_out) in obs.chunks_exact(n * od).zip(out.chunks_exact_mut(n * width)) {
+        for i in 0..n {
+            components
+                .perception
+                .perceive(&env_obs[i * od..(i + 1) * od], &mut scratch.features[i * fd..(i + 1) * fd]);
+        }
+        components.messenger.exchange(&scratch.features, &mut scratch.messages);
+        for (i, row) in env_out.chunks_exact_mut(width).enumerate() {
+            row[..fd].copy_from_slice(&scratch.features[i * fd..(i + 1) * fd]);
+            row[fd..fd + md].copy_from_slice(&scratch.messages[i * md..(i + 1) * md]);
+            write_one_hot(i, &mut row[fd + md..]);
+        }
+    }
+}
+
+/// Writes `[E × N × Fc]` critic inputs.
+pub(super) fn write_critic_inputs(
+    components: &Components,
+    spec: &EnvSpec,
+    obs: &[f32],
+    state: &[f32],
+    out: &mut [f32],
+) {
+    let (n, od, sd) = (spec.n_agents, spec.obs_dim, spec.state_dim);
+    let width = components.critic.dim(spec);
+    for (e, env_out) in out.chunks_exact_mut(n * width).enumerate() {
+        for (i, row) in env_out.chunks_exact_mut(width).enumerate() {
+            components.critic.write(
+                spec,
+                &obs[e * n * od..(e + 1) * n * od],
+                &state[e * sd..(e + 1) * sd],
+                i,
+                row,
+            );
+        }
+    }
+}
+
+/// `[E × N × F]` → agent-major `[N × E × F]` (and back, with `from_agent_major`).
+pub(super) fn transpose(src: &[f32], outer: usize, inner: usize, f: usize) -> Vec<f32> {
+    let mut dst = vec![0.0; src.len()];
+    for o in 0..outer {
+        for i in 0..inner {
+            let s = (o * inner + i) * f;
+            let d = (i * outer + o) * f;
+            dst[d..d + f].copy_from_slice(&src[s..s + f]);
+        }
+    }
+    dst
+}
+
+/// One inference pass of a network's `forward` over agent-major rows `[N × rows × F]`, with GRU state
+/// `[N × rows × H]` if the net is recurrent. Returns outputs `[N × rows × out]` and the new state.
+pub(super) fn infer(
+    forward: impl Fn(Tensor<3>, Option<Recurrence>) -> (Tensor<3>, Option<Tensor<3>>),
+    device: &Device,
+    x: Vec<f32>,
+    n: usize,
+    f: usize,
+    h: Option<&[f32]>,
+) -> (Vec<f32>, Option<Vec<f32>>) {
+    let rows = x.len() / (n * f);
+    let x = Tensor::<3>::from_data(TensorData::new(x, [n, rows, f]), device);
+    let rec = h.map(|h| {
+        let hidden = h.len() / (n * rows);
+        Recurrence {
+            h0: Tensor::from_data(TensorData::new(h.to_vec(), [n, rows, hidden]), device),
+            keep: Tensor::ones([n, rows, 1], device),
+            len: 1,
+        }
+    });
+    let (out, h) = forward(x, rec);
+    let read = |t: Tensor<3>| t.into_data().try_into_vec::<f32>().expect("f32 output");
+    (read(out), h.map(read))
+}
+
+/// Zeroes the agent-major GRU state `[N × E × H]` of every env in `reset`.
+pub(super) fn reset_hidden(h: &mut [f32], reset: &[bool], hidden: usize) {
+    let e_count = reset.len();
+    for (row, chunk) in h.chunks_exact_mut(hidden).enumerate() {
+        if reset[row % e_count] {
+            chunk.fill(0.0);
+        }
+    }
+}
+
+impl Trainer {
+    /// Values (de-normalised) of the critic inputs `[E × N × Fc]` under GRU state `h`.
+    pub(super) fn values(
+        &mut self,
+        net: &Critic,
+        critic_in: &[f32],
+        h: Option<&[f32]>,
+    ) -> (Vec<f32>, Option<Vec<f32>>) {
+        let d = self.rollout.dims;
+        let x = transpose(critic_in, d.envs, d.agents, d.critic_in);
+        let (v, h) = match &mut self.fused {
+            Some(f) => f.value(&x, d.agents, h),
+            None => infer(|x, r| net.forward(x, r), &self.device, x, d.agents, d.critic_in, h),
+        };
+        let v = transpose(&v, d.agents, d.envs, 1);
+        let v = match &self.value_norm {
+            Some(vn) => v.into_iter().map(|x| vn.denormalize(x)).collect(),
+            None => v,
+        };
+        (v, h)
+    }
+
+    /// Collects one rollout; returns the episodes that ended during it.
+    pub(super) fn collect(&mut self, timing: &mut Timing) -> Vec<EpisodeMetrics> {
+        let model = self.model.valid();
+        let d = self.rollout.dims;
+        let (n, e_count, a) = (d.agents, d.envs, d.actions);
+        let per_step = e_count * n;
+        let recurrent = d.hidden > 0;
+        let mut ended = Vec::new();
+        let mut critic_final = vec![0.0; per_step * d.critic_in];
+        for t in 0..d.steps {
+            let s = t * per_step;
+            let r = &mut self.rollout;
+            let actor_in = &mut r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in];
+            match &mut self.eva {
+                Some(eva) => {
+                    let start = Instant::now();
+                    eva.perceive(self.venv.obs(), self.venv.state(), actor_in, Some(s), &mut self.rng);
+                    timing.belief_s += start.elapsed().as_secs_f64();
+                }
+                None => write_actor_inputs(
+                    &mut self.components,
+                    &self.spec,
+                    self.venv.obs(),
+                    &mut self.scratch,
+                    actor_in,
+                ),
+            }
+            write_critic_inputs(
+                &self.components,
+                &self.spec,
+                self.venv.obs(),
+                self.venv.state(),
+                &mut r.critic_in[s * d.critic_in..(s + per_step) * d.critic_in],
+            );
+            r.avail[s * a..(s + per_step) * a].copy_from_slice(self.venv.avail());
+            r.starts[t * e_count..(t + 1) * e_count].copy_from_slice(&self.starts);
+            if recurrent {
+                reset_hidden(&mut self.actor_h, &self.starts, d.hidden);
+                reset_hidden(&mut self.critic_h, &self.starts, d.hidden);
+                let hs = s * d.hidden..(s + per_step) * d.hidden;
+                r.actor_h[hs.clone()].copy_from_slice(&transpose(&self.actor_h, n, e_count, d.hidden));
+                r.critic_h[hs].copy_from_slice(&transpose(&self.critic_h, n, e_count, d.hidden));
+            }
+            let x =
+                transpose(&r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in], e_count, n, d.actor_in);
+            let h = recurrent.then_some(&self.actor_h[..]);
+            let (logits, actor_h) = match &mut self.fused {
+                Some(f) => f.act(&x, n, h),
+                None => infer(|x, r| model.actor.forward(x, r), &self.device, x, n, d.actor_in, h),
+            };
+            let critic_in = self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in].to_vec();
+            let critic_h = recurrent.then(|| self.critic_h.clone());
+            let (values, critic_h) = self.values(&model.critic, &critic_in, critic_h.as_deref());
+            let r = &mut self.rollout;
+            for e in 0..e_count {
+                for i in 0..n {
+                    let k = s + e * n + i;
+                    let row = (i * e_count + e) * a;
+                    masked_log_softmax(
+                        &logits[row..row + a],
+                        &r.avail[k * a..(k + 1) * a],
+                        &mut self.scratch.log_probs,
+                    );
+                    let (action, lp) = sample(&self.scratch.log_probs, &mut self.rng);
+                    self.scratch.actions[e * n + i] = action;
+                    r.actions[k] = action;
+                    r.log_probs[k] = lp;
+                }
+            }
+            r.values[s..s + per_step].copy_from_slice(&values);
+            let start = Instant::now();
+            let finished: Vec<FinishedEpisode> = self.venv.step(&self.scratch.actions).to_vec();
+            timing.env_s += start.elapsed().as_secs_f64();
+            ended.extend(finished.iter().map(|f| f.metrics));
+            let r = &mut self.rollout;
+            for e in 0..e_count {
+                r.rewards[s + e * n..s + (e + 1) * n].fill(self.venv.reward()[e]);
+            }
+            r.terminated[t * e_count..(t + 1) * e_count].copy_from_slice(self.venv.terminated());
+            r.truncated[t * e_count..(t + 1) * e_count].copy_from_slice(self.venv.truncated());
+            if self.venv.truncated().iter().any(|&x| x) {
+                write_critic_inputs(
+                    &self.components,
+                    &self.spec,
+                    self.venv.final_obs(),
+                    self.venv.final_state(),
+                    &mut critic_final,
+                );
+                let h = critic_h.clone();
+                let (boot, _) = self.values(&model.critic, &critic_final, h.as_deref());
+                self.rollout.bootstrap[s..s + per_step].copy_from_slice(&boot);
+            }
+            for e in 0..e_count {
+                self.starts[e] = self.venv.terminated()[e] || self.venv.truncated()[e];
+            }
+            if let (Some(ah), Some(ch)) = (actor_h, critic_h) {
+                self.actor_h = ah;
+                self.critic_h = ch;
+            }
+        }
+        let mut last_in = vec![0.0; per_step * d.critic_in];
+        write_critic_inputs(&self.components, &self.spec, self.venv.obs(), self.venv.state(), &mut last_in);
+        if recurrent {
+            reset_hidden(&mut self.critic_h, &self.starts, d.hidden);
+        }
+        let h = recurrent.then(|| self.critic_h.clone());
+        let (last, _) = self.values(&model.critic, &last_in, h.as_deref());
+        self.rollout.last_values.copy_from_slice(&last);
+        self.env_steps += (d.steps * e_count) as u64;
+        ended
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    pub(super) fn transpose_round_trips() {
+        let src: Vec<f32> = (0..12).map(|v| v as f32).collect();
+        let t = transpose(&src, 3, 2, 2);
+        assert_eq!(&t[..4], &[0.0, 1.0, 4.0, 5.0]);
+        assert_eq!(transpose(&t, 2, 3, 2), src);
+    }
+}
