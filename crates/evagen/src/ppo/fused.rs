@@ -46,11 +46,29 @@ struct Job<'a> {
     scale: f32,
 }
 
+/// Samples a worker runs forward and backward at a time: a piece is cut into passes of at most
+/// this many rows (whole sequences), whose gradients add up, so that the buffers of one pass
+/// stay in the core's cache.
+const ROWS_PER_PASS: usize = 2048;
+
 impl Worker {
+    /// Adds the gradient of `units`' part of the loss to zeroed gradients, pass by pass.
     fn run(&mut self, job: &Job<'_>, units: &[(usize, usize)]) {
+        self.sums = LossSums::default();
+        reset(&mut self.actor_grads, job.actor.len());
+        self.critic_grads.resize_with(job.critic.len(), Vec::new);
+        for (g, net) in self.critic_grads.iter_mut().zip(job.critic) {
+            reset(g, net.len());
+        }
+        let per_unit = job.rollout.dims.agents * job.len;
+        for pass in units.chunks((ROWS_PER_PASS / per_unit).max(1)) {
+            self.accumulate(job, pass);
+        }
+    }
+
+    fn accumulate(&mut self, job: &Job<'_>, units: &[(usize, usize)]) {
         let n = job.rollout.dims.agents;
         self.batch.fill(job.rollout, units, job.len, job.old_values, job.targets);
-        self.sums = LossSums::default();
         let b = &self.batch;
         let seq = |h0| (job.actor.hidden() > 0).then_some(Sequence { h0, keep: Some(&b.keep), len: job.len });
         job.actor.forward(&b.actor_in, n, seq(&b.actor_h0), &mut self.actor);
@@ -65,12 +83,10 @@ impl Worker {
             weights: &b.weights,
         };
         policy_grad(&samples, job.coefs, job.scale, &mut self.d_logits, &mut self.sums);
-        reset(&mut self.actor_grads, job.actor.len());
         job.actor.backward(&mut self.actor, &self.d_logits, &mut self.actor_grads, None);
 
         let chain = job.critic.len();
         self.critic.resize_with(chain, Tape::default);
-        self.critic_grads.resize_with(chain, Vec::new);
         for (k, net) in job.critic.iter().enumerate() {
             let (done, rest) = self.critic.split_at_mut(k);
             let x = done.last().map_or(&b.critic_in[..], |t| t.output());
@@ -87,7 +103,6 @@ impl Worker {
             ValueSamples { values, old_values: &b.old_values, targets: &b.targets, weights: &b.weights };
         value_grad(&samples, job.coefs, job.scale, &mut self.d_values, &mut self.sums);
         for (k, net) in job.critic.iter().enumerate().rev() {
-            reset(&mut self.critic_grads[k], net.len());
             let d_input = (k > 0).then_some(&mut self.d_next);
             net.backward(&mut self.critic[k], &self.d_values, &mut self.critic_grads[k], d_input);
             std::mem::swap(&mut self.d_values, &mut self.d_next);
