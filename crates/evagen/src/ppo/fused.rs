@@ -44,12 +44,13 @@ struct Job<'a> {
     targets: &'a [f32],
     coefs: &'a LossCoefs,
     scale: f32,
+    rows_per_pass: usize,
 }
 
 /// Samples a worker runs forward and backward at a time: a piece is cut into passes of at most
 /// this many rows (whole sequences), whose gradients add up, so that the buffers of one pass
 /// stay in the core's cache.
-const ROWS_PER_PASS: usize = 2048;
+pub const ROWS_PER_PASS: usize = 2048;
 
 impl Worker {
     /// Adds the gradient of `units`' part of the loss to zeroed gradients, pass by pass.
@@ -61,7 +62,7 @@ impl Worker {
             reset(g, net.len());
         }
         let per_unit = job.rollout.dims.agents * job.len;
-        for pass in units.chunks((ROWS_PER_PASS / per_unit).max(1)) {
+        for pass in units.chunks((job.rows_per_pass / per_unit).max(1)) {
             self.accumulate(job, pass);
         }
     }
@@ -127,6 +128,7 @@ pub struct FusedLearner {
     critic_grads: Vec<Vec<f32>>,
     actor_tape: Tape,
     critic_tape: Tape,
+    rows_per_pass: usize,
 }
 
 impl FusedLearner {
@@ -141,7 +143,13 @@ impl FusedLearner {
             critic_grads: Vec::new(),
             actor_tape: Tape::default(),
             critic_tape: Tape::default(),
+            rows_per_pass: ROWS_PER_PASS,
         }
+    }
+
+    /// The same learner running at most `rows` samples per pass (default [`ROWS_PER_PASS`]).
+    pub fn with_rows_per_pass(self, rows: usize) -> FusedLearner {
+        FusedLearner { rows_per_pass: rows, ..self }
     }
 
     /// One acting step of the actor over agent-major rows (see [`FusedNet::step`]).
@@ -186,6 +194,7 @@ impl FusedLearner {
             targets,
             coefs,
             scale: 1.0 / samples as f32,
+            rows_per_pass: self.rows_per_pass,
         };
         let pieces: Vec<&[(usize, usize)]> = units.chunks(units.len().div_ceil(self.workers.len())).collect();
         let busy = &mut self.workers[..pieces.len()];
@@ -264,7 +273,7 @@ mod tests {
     /// The fused learner's gradient (cut into `parts`) equals burn's autodiff of the same
     /// minibatch, parameter by parameter, and so do the loss means. With `chain` the critic is
     /// two nets, the first's outputs feeding the second (EVA-Gen's encoder → head).
-    fn matches_autodiff(c: NetConfig, chain: bool, parts: usize) {
+    fn matches_autodiff(c: NetConfig, chain: bool, parts: usize, rows_per_pass: usize) {
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims { steps: 8, envs: 3, agents: 2, actor_in: 4, critic_in: 5, actions: 3, hidden };
         let mut rng = EnvRng::seed_from_u64(17);
@@ -293,7 +302,8 @@ mod tests {
             entropy_coef: 0.05,
         };
 
-        let mut fused = FusedLearner::new(&actor, &critic.iter().collect::<Vec<_>>(), parts);
+        let mut fused = FusedLearner::new(&actor, &critic.iter().collect::<Vec<_>>(), parts)
+            .with_rows_per_pass(rows_per_pass);
         let (sums, samples) = fused.gradients(&r, &units, len, &values, &targets, &coefs);
         let mut got = GradientsParams::new();
         fused.clip_and_register(f32::INFINITY, &Device::flex(), &mut got);
@@ -330,18 +340,25 @@ mod tests {
 
     #[test]
     fn per_agent_mlp_gradient_equals_autodiff_in_two_parts() {
-        matches_autodiff(NetConfig { hidden: 8, shared_actor: false, ..NetConfig::default() }, false, 2);
+        matches_autodiff(
+            NetConfig { hidden: 8, shared_actor: false, ..NetConfig::default() },
+            false,
+            2,
+            ROWS_PER_PASS,
+        );
     }
 
     #[test]
     fn shared_gru_gradient_equals_autodiff_over_chunks_with_resets() {
         let c = NetConfig { hidden: 8, gru: true, activation: Activation::Tanh, ..NetConfig::default() };
-        matches_autodiff(c.clone(), false, 1);
-        matches_autodiff(c, false, 3);
+        matches_autodiff(c.clone(), false, 1, ROWS_PER_PASS);
+        // Two sequences of 2 agents × 4 steps per pass: three passes in one piece.
+        matches_autodiff(c.clone(), false, 1, 16);
+        matches_autodiff(c, false, 3, ROWS_PER_PASS);
     }
 
     #[test]
     fn critic_chain_gradient_equals_autodiff() {
-        matches_autodiff(NetConfig { hidden: 8, ..NetConfig::default() }, true, 2);
+        matches_autodiff(NetConfig { hidden: 8, ..NetConfig::default() }, true, 2, 4);
     }
 }
