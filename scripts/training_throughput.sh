@@ -12,7 +12,7 @@ set -euo pipefail
 before=$1
 after=$2
 repeats=${3:-3}
-only=${4:-.}
+only=${4:-.*}
 
 mlp="--env pass/CRB --algo mappo"
 # MACE's GRU settings (issue: IPPO, tanh, GRU 64, 10 epochs, 1 minibatch, chunk 10, T = 300).
