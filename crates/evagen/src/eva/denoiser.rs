@@ -156,6 +156,16 @@ impl Denoiser {
     pub fn flops_per_call(&self) -> u64 {
         self.net.matmul_flops_per_row()
     }
+
+    /// The MLP m of ε_φ = √(1−ᾱ_k)·z_k + √ᾱ_k·m([z_k, emb(k), cond]).
+    pub fn net(&self) -> &Net {
+        &self.net
+    }
+
+    /// Width of the step embedding emb(k).
+    pub fn embed_dim(&self) -> usize {
+        self.embed_dim
+    }
 }
 
 impl NoisePredictor for Denoiser {

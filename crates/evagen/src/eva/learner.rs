@@ -15,6 +15,7 @@ use rand_distr::StandardNormal;
 use super::channel::{Channel, Reception, quantise, quantise_straight_through};
 use super::config::{CibTarget, EvaConfig};
 use super::denoiser::{DdimSampler, Denoiser, draw_steps_and_noise, noise_prediction_loss};
+use super::fused_acting::FusedActing;
 use super::latent::{Ema, LatentCritic};
 use super::rectification::{Rectification, belief_spread};
 use super::vib::Vib;
@@ -96,6 +97,9 @@ pub struct EvaGen {
     vib_optim: ModuleOptimizer,
     target: Ema<Net>,
     sampler: DdimSampler,
+    /// The acting path on fused copies of the networks (the fused CPU path), refreshed when
+    /// they have trained.
+    fused: Option<FusedActing>,
     channel: Channel,
     rectification: Rectification,
     rng: EnvRng,
@@ -130,6 +134,7 @@ impl EvaGen {
             vib_optim: AdamConfig::new().init(),
             target: Ema::new(encoder, c.ema_tau)?,
             sampler: DdimSampler::new(&c.diffusion())?,
+            fused: None,
             channel: Channel { drop_prob: c.drop_prob as f32, noise_std: c.noise_std as f32 },
             rectification: Rectification {
                 rho_min: c.rho_min as f32,
@@ -184,6 +189,19 @@ impl EvaGen {
         Ok(pack(&sections.each_ref().map(|s| &s[..])))
     }
 
+    /// Acts through fused copies of the messenger, denoiser and target encoder
+    /// ([`FusedActing`]) from now on.
+    pub fn enable_fused_acting(&mut self) {
+        self.fused = Some(FusedActing::new(&self.vib, &self.denoiser, self.target.target()));
+    }
+
+    /// Marks the fused copies out of date, if there are any.
+    fn networks_changed(&mut self) {
+        if let Some(f) = &mut self.fused {
+            f.mark_stale();
+        }
+    }
+
     /// Restores the state of [`Self::to_bytes`] into a learner built from the same config.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), String> {
         let [rng, denoiser, denoiser_optim, vib, vib_optim, target, replay] = unpack(bytes)?[..] else {
@@ -201,6 +219,7 @@ impl EvaGen {
         self.denoiser =
             self.denoiser.clone().try_load_record(record(denoiser, "denoiser")?).map_err(fits("denoiser"))?;
         self.denoiser_optim = optim(&self.denoiser_optim, denoiser_optim, "denoiser optimizer")?;
+        self.networks_changed();
         self.vib = self.vib.clone().try_load_record(record(vib, "messenger")?).map_err(fits("messenger"))?;
         self.vib_optim = optim(&self.vib_optim, vib_optim, "messenger optimizer")?;
         let target = self
@@ -257,11 +276,17 @@ impl EvaGen {
             (self.n, self.obs_dim, self.c.msg_dim, self.c.latent_dim, self.c.belief_samples);
         let rows = obs.len() / od;
         let cd = Channel::context_dim(md);
-        let obs_t = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, od]), &self.device);
-        let messages: Vec<f32> = host(self.vib.valid().encode(obs_t).mean)
-            .into_iter()
-            .map(|x| quantise(x, self.c.msg_bits))
-            .collect();
+        if let Some(f) = &mut self.fused {
+            f.refresh(&self.vib, &self.denoiser, self.target.target());
+        }
+        let means = match &mut self.fused {
+            Some(f) => f.message_means(obs, md),
+            None => {
+                let obs_t = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, od]), &self.device);
+                host(self.vib.valid().encode(obs_t).mean)
+            }
+        };
+        let messages: Vec<f32> = means.into_iter().map(|x| quantise(x, self.c.msg_bits)).collect();
         let mut contexts = vec![0.0; rows * cd];
         let mut receptions = Vec::with_capacity(rows / n);
         for (msg, ctx) in messages.chunks_exact(n * md).zip(contexts.chunks_exact_mut(n * cd)) {
@@ -276,12 +301,17 @@ impl EvaGen {
             cond.extend_from_slice(&obs[r * od..(r + 1) * od]);
             cond.extend_from_slice(&contexts[r * cd..(r + 1) * cd]);
         }
-        let noise: Vec<f32> = (0..m * rows * d).map(|_| rng.sample(StandardNormal)).collect();
-        let noise = Tensor::<2>::from_data(TensorData::new(noise, [m * rows, d]), &self.device);
-        let cond_t = Tensor::<2>::from_data(TensorData::new(cond, [rows, cw]), &self.device).repeat_dim(0, m);
-        let samples = host(
-            self.sampler.sample(&self.denoiser.valid(), noise, cond_t).expect("shapes are the learner's own"),
-        );
+        let mut samples: Vec<f32> = (0..m * rows * d).map(|_| rng.sample(StandardNormal)).collect();
+        match &mut self.fused {
+            Some(f) => f.ddim.sample(&self.sampler, &self.denoiser, &mut samples, &cond),
+            None => {
+                let noise = Tensor::<2>::from_data(TensorData::new(samples, [m * rows, d]), &self.device);
+                let cond =
+                    Tensor::<2>::from_data(TensorData::new(cond, [rows, cw]), &self.device).repeat_dim(0, m);
+                let beliefs = self.sampler.sample(&self.denoiser.valid(), noise, cond);
+                samples = host(beliefs.expect("shapes are the learner's own"));
+            }
+        }
         let mut spread = vec![0.0; rows];
         let mut one = vec![0.0; m * d];
         for (r, s) in spread.iter_mut().enumerate() {
@@ -301,8 +331,14 @@ impl EvaGen {
         let Some(s0) = record else { return };
         let envs = rows / n;
         let sd = state.len() / envs;
-        let states = Tensor::<2>::from_data(TensorData::new(state.to_vec(), [envs, sd]), &self.device);
-        let targets = host(self.target.target().forward_rows(states));
+        let targets = match &mut self.fused {
+            Some(f) => f.target_latents(state),
+            None => {
+                let states =
+                    Tensor::<2>::from_data(TensorData::new(state.to_vec(), [envs, sd]), &self.device);
+                host(self.target.target().forward_rows(states))
+            }
+        };
         let rec = &mut self.record;
         for r in 0..rows {
             let k = s0 + r;
@@ -321,6 +357,7 @@ impl EvaGen {
 
     /// Moves the target encoder towards the critic's online φ (one EMA step).
     pub fn track(&mut self, encoder: &Net) -> Result<(), Error> {
+        self.networks_changed();
         self.target.update(encoder)
     }
 
@@ -333,6 +370,8 @@ impl EvaGen {
         critic: &LatentCritic,
         rollout: &mut Rollout,
     ) -> Result<(Vec<f32>, EvaStats), Error> {
+        // The denoiser and the messenger train below.
+        self.networks_changed();
         let dims = rollout.dims;
         let s = dims.samples();
         let states = Tensor::<2>::from_data(

@@ -10,6 +10,7 @@
 pub mod channel;
 pub mod config;
 pub mod denoiser;
+pub mod fused_acting;
 pub mod latent;
 pub mod learner;
 pub mod rectification;

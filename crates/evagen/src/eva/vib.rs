@@ -127,6 +127,11 @@ impl Vib {
         DiagGaussian { mean: heads.pop().expect("two heads"), log_var }
     }
 
+    /// The encoder network (means and log-variances side by side).
+    pub fn encoder(&self) -> &Net {
+        &self.encoder
+    }
+
     /// The decoder's mean ŷ(u) `[B, target_dim]`.
     pub fn decode(&self, u: Tensor<2>) -> Tensor<2> {
         self.decoder.forward_rows(u)

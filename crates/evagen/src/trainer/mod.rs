@@ -137,7 +137,7 @@ impl Trainer {
             latent.as_ref(),
         )?;
         let samples = config.rollout_len * config.n_envs * spec.n_agents;
-        let eva = match (recipe.eva, &model.critic) {
+        let mut eva = match (recipe.eva, &model.critic) {
             (Some(kinds), Critic::Latent(lc)) => Some(EvaGen::new(
                 &mut init,
                 &spec,
@@ -155,6 +155,9 @@ impl Trainer {
         // The fused loss has no auxiliary term.
         let fused = (config.fused && config.device == "flex" && recipe.aux == AuxKind::None)
             .then(|| FusedLearner::new(&model.actor, &model.critic.nets(), config.threads));
+        if let (Some(eva), Some(_)) = (&mut eva, &fused) {
+            eva.enable_fused_acting();
+        }
         let optim = AdamConfig::new().with_epsilon(config.ppo.adam_eps as f32).init();
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims {
