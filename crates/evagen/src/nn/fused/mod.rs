@@ -15,10 +15,11 @@ use burn::module::{Param, ParamId};
 use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 
-use super::kernels::{
-    NormTape, dense_backward, dense_forward, gru_carry, gru_gates, gru_gates_backward, layer_norm_backward,
-    layer_norm_forward,
-};
+mod gru;
+
+use gru::{GruAt, GruScratch, GruTape};
+
+use super::kernels::{NormTape, dense_backward, dense_forward, layer_norm_backward, layer_norm_forward};
 use super::{Activation, Dense, LayerNorm, Net};
 
 /// Where a dense layer's weight `[G × in × out]` and bias `[G × out]` start in the flat vector.
@@ -56,14 +57,6 @@ impl NormAt {
     fn beta(&self, g: usize) -> Range<usize> {
         self.beta + g * self.features..self.beta + (g + 1) * self.features
     }
-}
-
-/// The GRU's two projections and its output norm.
-#[derive(Debug, Clone, Copy)]
-struct GruAt {
-    input: DenseAt,
-    hidden: DenseAt,
-    norm: NormAt,
 }
 
 /// One parameter tensor of the burn module: its id and its place in the flat vector.
@@ -124,40 +117,6 @@ pub struct Sequence<'a> {
     pub keep: Option<&'a [f32]>,
     /// Sequence length L.
     pub len: usize,
-}
-
-/// The GRU's saved values, rows agent-major `[N × L × B]`.
-#[derive(Debug, Default)]
-struct GruTape {
-    /// Input projections `[rows × 3H]` (r, z, n).
-    gi: Vec<f32>,
-    /// Hidden projections `[rows × 3H]`.
-    gh: Vec<f32>,
-    /// Gate values r, z, n `[rows × 3H]`.
-    gates: Vec<f32>,
-    /// Hidden state entering each row's step, after the reset mask `[rows × H]`.
-    h_in: Vec<f32>,
-    /// Hidden state after each row's step `[rows × H]`.
-    h_new: Vec<f32>,
-    /// The reset mask of each row (1: keep the state).
-    keep: Vec<f32>,
-    /// The output LayerNorm.
-    norm: NormTape,
-}
-
-/// The GRU backward pass's buffers.
-#[derive(Debug, Default)]
-struct GruScratch {
-    /// Gradients of the input projections `[rows × 3H]`.
-    d_gi: Vec<f32>,
-    /// Gradients of the hidden projections `[rows × 3H]`.
-    d_gh: Vec<f32>,
-    /// Gradient reaching one step's entering state directly, `[B × H]`.
-    direct: Vec<f32>,
-    /// Gradient reaching one step's entering state through the hidden projection, `[B × H]`.
-    through: Vec<f32>,
-    /// Gradient flowing into the previous step's output state, `[B × H]`.
-    carry: Vec<f32>,
 }
 
 /// One dense layer's saved values: its activation output and, with LayerNorm, the norm's.
@@ -383,50 +342,6 @@ impl FusedNet {
         }
     }
 
-    fn gru_forward(&self, at: &GruAt, x: &[f32], agents: usize, seq: Sequence<'_>, t: &mut GruTape) {
-        let h = at.norm.features;
-        let rows = x.len() / at.input.input;
-        let (len, b) = (seq.len, rows / (agents * seq.len));
-        self.dense(&at.input, x, sized(&mut t.gi, rows * 3 * h));
-        sized(&mut t.gh, rows * 3 * h);
-        sized(&mut t.gates, rows * 3 * h);
-        sized(&mut t.h_in, rows * h);
-        sized(&mut t.h_new, rows * h);
-        match seq.keep {
-            Some(keep) => sized(&mut t.keep, rows).copy_from_slice(&keep[..rows]),
-            None => sized(&mut t.keep, rows).fill(1.0),
-        }
-        for i in 0..agents {
-            let g = i * self.groups / agents;
-            let (wh, bh) = (&self.params[at.hidden.w(g)], &self.params[at.hidden.b(g)]);
-            for l in 0..len {
-                let r0 = (i * len + l) * b;
-                let block = r0 * h..(r0 + b) * h;
-                if l == 0 {
-                    t.h_in[block.clone()].copy_from_slice(&seq.h0[i * b * h..(i + 1) * b * h]);
-                } else {
-                    t.h_in[block.clone()].copy_from_slice(&t.h_new[(r0 - b) * h..r0 * h]);
-                }
-                for (row, k) in t.h_in[block.clone()].chunks_exact_mut(h).zip(&t.keep[r0..r0 + b]) {
-                    row.iter_mut().for_each(|v| *v *= k);
-                }
-                let gates = r0 * 3 * h..(r0 + b) * 3 * h;
-                dense_forward(&t.h_in[block.clone()], wh, bh, &mut t.gh[gates.clone()]);
-                gru_gates(
-                    h,
-                    &t.gi[gates.clone()],
-                    &t.gh[gates.clone()],
-                    &t.h_in[block.clone()],
-                    &mut t.gates[gates],
-                    &mut t.h_new[block],
-                );
-            }
-        }
-        let mut norm = std::mem::take(&mut t.norm);
-        self.norm(&at.norm, &t.h_new, &mut norm);
-        t.norm = norm;
-    }
-
     /// One inference step over agent-major rows `x [N × B × in]` with GRU state
     /// `h [N × B × H]` for a recurrent net: the outputs `[N × B × out]` and the new state.
     pub fn step(
@@ -547,61 +462,6 @@ impl FusedNet {
                 &mut dx[g * per..(g + 1) * per],
             );
         }
-    }
-
-    /// Backpropagation through time. On entry `da` holds the gradient of the GRU's normed
-    /// outputs; on return it holds the gradient of the trunk's outputs (`db` is scratch).
-    fn gru_backward(
-        &self,
-        at: &GruAt,
-        tape: &Tape,
-        s: &mut GruScratch,
-        da: &mut Vec<f32>,
-        db: &mut Vec<f32>,
-        grads: &mut [f32],
-    ) {
-        let t = &tape.gru;
-        let h = at.norm.features;
-        let rows = t.h_new.len() / h;
-        let (agents, len) = (tape.agents, tape.len);
-        let b = rows / (agents * len);
-        // db: the gradient of every step's output state through the output norm.
-        self.norm_back(&at.norm, &t.norm, &da[..rows * h], grads, scratch(db, rows * h));
-        sized(&mut s.d_gi, rows * 3 * h);
-        sized(&mut s.d_gh, rows * 3 * h);
-        sized(&mut s.direct, b * h);
-        sized(&mut s.through, b * h);
-        for i in 0..agents {
-            let g = i * self.groups / agents;
-            sized(&mut s.carry, b * h).fill(0.0);
-            for l in (0..len).rev() {
-                let r0 = (i * len + l) * b;
-                let (block, gates) = (r0 * h..(r0 + b) * h, r0 * 3 * h..(r0 + b) * 3 * h);
-                gru_gates_backward(
-                    h,
-                    &db[block.clone()],
-                    &s.carry,
-                    &t.gates[gates.clone()],
-                    &t.gh[gates.clone()],
-                    &t.h_in[block],
-                    &mut s.d_gi[gates.clone()],
-                    &mut s.d_gh[gates],
-                    &mut s.direct,
-                );
-                let (dw, dbias) = pair_mut(grads, at.hidden.w(g), at.hidden.b(g));
-                dense_backward(
-                    &t.h_in[r0 * h..(r0 + b) * h],
-                    &self.params[at.hidden.w(g)],
-                    &s.d_gh[r0 * 3 * h..(r0 + b) * 3 * h],
-                    dw,
-                    dbias,
-                    Some(&mut s.through),
-                );
-                gru_carry(&s.direct, &s.through, &t.keep[r0..r0 + b], &mut s.carry);
-            }
-        }
-        let x = self.trunk_out(tape);
-        self.dense_back(&at.input, x, &s.d_gi, grads, Some(scratch(da, rows * at.input.input)));
     }
 }
 
