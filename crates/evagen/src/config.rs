@@ -360,7 +360,7 @@ impl Config {
                 &format!("must be at least one rollout batch, n_envs × rollout_len = {}", self.batch_steps()),
             ));
         }
-        if Recipe::by_name(&self.algo)?.eva.is_some() {
+        if Recipe::by_name(&self.algo)?.eva().is_some() {
             self.eva.validate(&self.network)?;
         }
         let chunk = if self.network.gru { self.network.chunk_len } else { 1 };

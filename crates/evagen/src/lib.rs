@@ -3,7 +3,8 @@
 //! - [`nn`]: the networks (MLP, LayerNorm, GRU) on burn, and their fused CPU twin;
 //! - [`model`]: the actor and its critic (plain or EVA-Gen's latent one);
 //! - [`ppo`]: rollout storage, GAE, value normalisation, the clipped loss;
-//! - [`components`] and [`recipe`]: the component slots and the table of algorithms;
+//! - [`components`], [`extension`] and [`recipe`]: critic inputs, the batched hooks an
+//!   algorithm adds to PPO, and the table of algorithms;
 //! - [`config`], [`trainer`], [`checkpoint`], [`run`]: the experiment runner.
 //!
 //! The environments live in [`envs`] (the `evagen-envs` crate).
@@ -22,6 +23,7 @@ pub mod config;
 pub mod device;
 pub mod error;
 pub mod eva;
+pub mod extension;
 pub mod model;
 pub mod nn;
 pub mod ppo;

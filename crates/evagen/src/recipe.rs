@@ -1,18 +1,13 @@
-//! Algorithms as recipes: one choice per component slot ([`crate::components`]).
+//! Algorithms as recipes: a critic input ([`crate::components`]) and an extension of the PPO
+//! core ([`crate::extension`]).
 //!
 //! [`RECIPES`] is the single table of every algorithm. Later algorithms (MACE, CMiMC,
-//! ExplabOff) add a variant to a slot's kind enum, its implementation in `components`, and a
-//! row here.
-//!
-//! EVA-Gen's perception, messages and sample weights are batched over every agent of every env
-//! (one DDIM call per denoising step for the whole vector env), so they do not fit the
-//! per-agent slots: an EVA-Gen row keeps those slots at "none" and names its three switchable
-//! components in the `eva` column ([`EvaKinds`], run by [`crate::eva::learner::EvaGen`]); each
-//! ablation swaps exactly one of them (method.md, "Ablations").
+//! ExplabOff) add a variant to [`ExtensionKind`], its [`crate::extension::Extension`], and a row
+//! here. EVA-Gen's extension names its three switchable components ([`EvaKinds`], run by
+//! [`crate::eva::learner::EvaGen`]); each ablation swaps exactly one of them (method.md,
+//! "Ablations").
 
-use crate::components::{
-    Components, GlobalState, Identity, LocalObs, NoAuxLoss, NoBonus, NoMessages, State, Uniform,
-};
+use crate::components::{CriticInput, GlobalState, LocalObs, State};
 use crate::error::Error;
 
 /// Critic input choices.
@@ -24,41 +19,6 @@ pub enum CriticKind {
     GlobalState,
     /// V_ω(φ(s)) on the global state through the latent z (EVA-Gen).
     Latent,
-}
-
-/// Perception choices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PerceptionKind {
-    /// The observation itself.
-    Identity,
-}
-
-/// Messenger choices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum MessengerKind {
-    /// No messages.
-    None,
-}
-
-/// Intrinsic-reward choices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum BonusKind {
-    /// No bonus.
-    None,
-}
-
-/// Auxiliary-loss choices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum AuxKind {
-    /// No auxiliary loss.
-    None,
-}
-
-/// Sample-weighting choices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum WeightingKind {
-    /// All weights 1.
-    Uniform,
 }
 
 /// How EVA-Gen weighs samples for diffusion training and PPO minibatches (Backward Flow).
@@ -107,44 +67,38 @@ const EVA: EvaKinds = EvaKinds {
     rectify: RectifyKind::RiskSensitive,
 };
 
-/// One algorithm: a name and a choice for every slot.
+/// What an algorithm adds to PPO.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExtensionKind {
+    /// Nothing: the actor sees its observation and id ([`crate::extension::Observation`]).
+    Observation,
+    /// EVA-Gen with these components.
+    EvaGen(EvaKinds),
+}
+
+/// One algorithm: a name, a critic input and an extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Recipe {
     /// The `algo` name in configs and on the command line.
     pub name: &'static str,
     /// Critic input.
     pub critic: CriticKind,
-    /// Perception.
-    pub perception: PerceptionKind,
-    /// Messenger.
-    pub messenger: MessengerKind,
-    /// Intrinsic reward.
-    pub bonus: BonusKind,
-    /// Auxiliary loss.
-    pub aux: AuxKind,
-    /// Sample weighting.
-    pub weighting: WeightingKind,
-    /// EVA-Gen's components (`None`: not EVA-Gen).
-    pub eva: Option<EvaKinds>,
+    /// What it adds to PPO.
+    pub extension: ExtensionKind,
 }
 
-use AuxKind as A;
-use BonusKind as B;
 use CriticKind as C;
-use MessengerKind as M;
-use PerceptionKind as P;
-use WeightingKind as W;
+use ExtensionKind as X;
 
 /// Every algorithm, one row each.
 #[rustfmt::skip]
 pub const RECIPES: &[Recipe] = &[
-    //        name                      critic            perception               messenger           bonus           aux           weighting              eva
-    Recipe { name: "ippo",           critic: C::LocalObs,    perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: None },
-    Recipe { name: "mappo",          critic: C::GlobalState, perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: None },
-    Recipe { name: "eva-gen",        critic: C::Latent,      perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: Some(EVA) },
-    Recipe { name: "eva-gen-wo-bf",  critic: C::Latent,      perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: Some(EvaKinds { sampling: SamplingKind::Uniform, ..EVA }) },
-    Recipe { name: "eva-gen-wo-cib", critic: C::Latent,      perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: Some(EvaKinds { messages: CibKind::Deterministic, ..EVA }) },
-    Recipe { name: "eva-gen-wo-rsr", critic: C::Latent,      perception: P::Identity, messenger: M::None, bonus: B::None, aux: A::None, weighting: W::Uniform, eva: Some(EvaKinds { rectify: RectifyKind::None, ..EVA }) },
+    Recipe { name: "ippo",           critic: C::LocalObs,    extension: X::Observation },
+    Recipe { name: "mappo",          critic: C::GlobalState, extension: X::Observation },
+    Recipe { name: "eva-gen",        critic: C::Latent,      extension: X::EvaGen(EVA) },
+    Recipe { name: "eva-gen-wo-bf",  critic: C::Latent,      extension: X::EvaGen(EvaKinds { sampling: SamplingKind::Uniform, ..EVA }) },
+    Recipe { name: "eva-gen-wo-cib", critic: C::Latent,      extension: X::EvaGen(EvaKinds { messages: CibKind::Deterministic, ..EVA }) },
+    Recipe { name: "eva-gen-wo-rsr", critic: C::Latent,      extension: X::EvaGen(EvaKinds { rectify: RectifyKind::None, ..EVA }) },
 ];
 
 impl Recipe {
@@ -170,29 +124,20 @@ impl Recipe {
         RECIPES[1]
     }
 
-    /// Fresh component implementations for this recipe.
-    pub fn components(&self) -> Components {
-        Components {
-            critic: match self.critic {
-                C::LocalObs => Box::new(LocalObs),
-                C::GlobalState => Box::new(GlobalState),
-                C::Latent => Box::new(State),
-            },
-            perception: match self.perception {
-                P::Identity => Box::new(Identity),
-            },
-            messenger: match self.messenger {
-                M::None => Box::new(NoMessages),
-            },
-            bonus: match self.bonus {
-                B::None => Box::new(NoBonus),
-            },
-            aux: match self.aux {
-                A::None => Box::new(NoAuxLoss),
-            },
-            weighting: match self.weighting {
-                W::Uniform => Box::new(Uniform),
-            },
+    /// EVA-Gen's components, for the EVA-Gen recipes.
+    pub fn eva(&self) -> Option<EvaKinds> {
+        match self.extension {
+            ExtensionKind::EvaGen(kinds) => Some(kinds),
+            ExtensionKind::Observation => None,
+        }
+    }
+
+    /// A fresh critic input of this recipe.
+    pub fn critic_input(&self) -> Box<dyn CriticInput> {
+        match self.critic {
+            C::LocalObs => Box::new(LocalObs),
+            C::GlobalState => Box::new(GlobalState),
+            C::Latent => Box::new(State),
         }
     }
 }
@@ -206,9 +151,9 @@ mod tests {
         assert_eq!(Recipe::ippo().name, "ippo");
         assert_eq!(Recipe::mappo().critic, CriticKind::GlobalState);
         assert_eq!(Recipe::by_name("mappo").unwrap(), Recipe::mappo());
-        let full = Recipe::by_name("eva-gen").unwrap().eva.unwrap();
+        let full = Recipe::by_name("eva-gen").unwrap().eva().unwrap();
         for (name, differs) in [("eva-gen-wo-bf", 0), ("eva-gen-wo-cib", 1), ("eva-gen-wo-rsr", 2)] {
-            let a = Recipe::by_name(name).unwrap().eva.unwrap();
+            let a = Recipe::by_name(name).unwrap().eva().unwrap();
             let same = [a.sampling == full.sampling, a.messages == full.messages, a.rectify == full.rectify];
             assert_eq!(same.iter().filter(|&&s| !s).count(), 1, "{name} swaps one component");
             assert!(!same[differs], "{name}");

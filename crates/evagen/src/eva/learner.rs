@@ -89,6 +89,7 @@ pub struct EvaGen {
     kinds: EvaKinds,
     n: usize,
     obs_dim: usize,
+    actor_dim: usize,
     device: Device,
     train_device: Device,
     denoiser: Denoiser,
@@ -128,6 +129,7 @@ impl EvaGen {
         let cond_dim = spec.obs_dim + Channel::context_dim(c.msg_dim);
         let d = c.latent_dim;
         Ok(EvaGen {
+            actor_dim: c.actor_dim(spec),
             denoiser: Denoiser::new(init, d, cond_dim, &c.diffusion())?,
             denoiser_optim: AdamConfig::new().init(),
             vib: Vib::new(init, spec.obs_dim, 1, &c.vib(network, c.beta))?,
@@ -187,6 +189,11 @@ impl EvaGen {
             pack(&replay.iter().map(|r| &r[..]).collect::<Vec<_>>()),
         ];
         Ok(pack(&sections.each_ref().map(|s| &s[..])))
+    }
+
+    /// Width of one agent's actor input ([`EvaConfig::actor_dim`]).
+    pub fn actor_dim(&self) -> usize {
+        self.actor_dim
     }
 
     /// Acts through fused copies of the messenger, denoiser and target encoder
@@ -552,7 +559,7 @@ mod tests {
         let c = EvaConfig { latent_dim: 4, denoiser_hidden: 8, ..EvaConfig::default() };
         let net = NetConfig { hidden: 8, ..NetConfig::default() };
         let critic = LatentCritic::new(&mut init, 4, &c.latent(&net)).unwrap();
-        let kinds = Recipe::by_name(algo).unwrap().eva.unwrap();
+        let kinds = Recipe::by_name(algo).unwrap().eva().unwrap();
         EvaGen::new(&mut init, &spec, &c, &net, kinds, &critic.encoder, 8, 3, &device, &train).unwrap()
     }
 

@@ -3,7 +3,7 @@
 use burn::module::Module;
 use rand::SeedableRng;
 
-use super::rollout::{infer, reset_hidden, transpose, write_actor_inputs};
+use super::rollout::{infer, reset_hidden, transpose};
 use super::{EVA_STREAM, EVAL_ACTION_STREAM, EVAL_STREAM, EpisodeSummary, Trainer};
 use crate::config::EvalPolicy;
 use crate::envs::{EnvRng, EpisodeMetrics, VecEnv, derive_seed};
@@ -34,16 +34,7 @@ impl Trainer {
         ));
         let mut done = vec![false; episodes];
         while results.iter().any(Option::is_none) {
-            match &mut self.eva {
-                Some(eva) => eva.perceive(venv.obs(), venv.state(), &mut inputs, None, &mut noise),
-                None => write_actor_inputs(
-                    &mut self.components,
-                    &self.spec,
-                    venv.obs(),
-                    &mut self.scratch,
-                    &mut inputs,
-                ),
-            }
+            self.ext.perceive(venv.obs(), venv.state(), &mut inputs, None, &mut noise);
             let x = transpose(&inputs, episodes, n, width);
             let h_in = (hidden > 0).then_some(&h[..]);
             let (logits, h_next) = match &mut self.fused {

@@ -18,22 +18,22 @@ mod update;
 use std::sync::Arc;
 use std::time::Instant;
 
-use burn::module::Module;
 use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::tensor::Device;
 use rand::SeedableRng;
 
-use crate::components::Components;
+use crate::components::CriticInput;
 use crate::config::Config;
 use crate::device::device;
 use crate::envs::{EnvError, EnvRng, EnvSpec, MultiAgentEnv, VecEnv, derive_seed, make_env};
 use crate::error::Error;
 use crate::eva::learner::EvaGen;
+use crate::extension::{Extension, Observation};
 use crate::model::{ActorCritic, Critic};
 use crate::nn::Init;
 use crate::ppo::fused::FusedLearner;
 use crate::ppo::{Dims, Rollout, ValueNorm};
-use crate::recipe::{AuxKind, Recipe};
+use crate::recipe::Recipe;
 
 pub use stats::{EpisodeSummary, IterStats, LossStats, Timing};
 
@@ -61,8 +61,6 @@ fn cap_threads(threads: usize) {
 
 /// Reusable host buffers of the acting path.
 struct Scratch {
-    features: Vec<f32>,
-    messages: Vec<f32>,
     actions: Vec<usize>,
     log_probs: Vec<f32>,
 }
@@ -70,7 +68,9 @@ struct Scratch {
 /// A learner with its environments.
 pub struct Trainer {
     config: Config,
-    components: Components,
+    critic_input: Box<dyn CriticInput>,
+    /// What the recipe adds to PPO (its hooks run at every step, rollout and optimizer step).
+    ext: Box<dyn Extension>,
     factory: EnvFactory,
     spec: EnvSpec,
     metric_names: &'static [&'static str],
@@ -78,8 +78,6 @@ pub struct Trainer {
     train_device: Device,
     model: ActorCritic,
     optim: ModuleOptimizer,
-    /// EVA-Gen's learner (EVA-Gen recipes only).
-    eva: Option<EvaGen>,
     /// The fused CPU path for a plain actor-critic (`config.fused` on `flex`), a copy of
     /// `model`'s parameters refreshed after every optimizer step.
     fused: Option<FusedLearner>,
@@ -97,13 +95,6 @@ pub struct Trainer {
     scratch: Scratch,
 }
 
-/// Sizes of the actor's inputs: features, messages, then the one-hot agent id.
-fn actor_dims(components: &Components, spec: &EnvSpec) -> (usize, usize, usize) {
-    let f = components.perception.dim(spec);
-    let m = components.messenger.dim(spec);
-    (f, m, f + m + spec.n_agents)
-}
-
 impl Trainer {
     /// A fresh learner for a validated `config`, with envs from `factory`.
     pub fn new(config: Config, factory: EnvFactory) -> Result<Trainer, Error> {
@@ -113,18 +104,18 @@ impl Trainer {
     fn build(config: Config, factory: EnvFactory, env_steps: u64) -> Result<Trainer, Error> {
         cap_threads(config.threads);
         let recipe = Recipe::by_name(&config.algo)?;
-        let components = recipe.components();
+        let critic_input = recipe.critic_input();
         let device = device(&config.device)?;
         let train_device = device.clone().autodiff();
         let probe = factory()?;
         let (spec, metric_names) = (probe.spec().clone(), probe.metric_names());
-        let critic_in = components.critic.dim(&spec);
+        let critic_in = critic_input.dim(&spec);
         let c = &config.network;
         let mut init_rng = EnvRng::seed_from_u64(derive_seed(config.seed, INIT_STREAM));
-        let latent = recipe.eva.map(|_| config.eva.latent(c));
-        let actor_in = match recipe.eva {
+        let latent = recipe.eva().map(|_| config.eva.latent(c));
+        let actor_in = match recipe.eva() {
             Some(_) => config.eva.actor_dim(&spec),
-            None => actor_dims(&components, &spec).2,
+            None => Observation::new(&spec).actor_dim(),
         };
         let mut init = Init::new(&mut init_rng, &train_device);
         let model = ActorCritic::new(
@@ -137,8 +128,8 @@ impl Trainer {
             latent.as_ref(),
         )?;
         let samples = config.rollout_len * config.n_envs * spec.n_agents;
-        let mut eva = match (recipe.eva, &model.critic) {
-            (Some(kinds), Critic::Latent(lc)) => Some(EvaGen::new(
+        let mut ext: Box<dyn Extension> = match (recipe.eva(), &model.critic) {
+            (Some(kinds), Critic::Latent(lc)) => Box::new(EvaGen::new(
                 &mut init,
                 &spec,
                 &config.eva,
@@ -150,13 +141,14 @@ impl Trainer {
                 &device,
                 &train_device,
             )?),
-            _ => None,
+            _ => Box::new(Observation::new(&spec)),
         };
+        debug_assert_eq!(ext.actor_dim(), actor_in);
         // The fused loss has no auxiliary term.
-        let fused = (config.fused && config.device == "flex" && recipe.aux == AuxKind::None)
+        let fused = (config.fused && config.device == "flex" && !ext.has_aux_loss())
             .then(|| FusedLearner::new(&model.actor, &model.critic.nets(), config.threads));
-        if let (Some(eva), Some(_)) = (&mut eva, &fused) {
-            eva.enable_fused_acting();
+        if fused.is_some() {
+            ext.enable_fused();
         }
         let optim = AdamConfig::new().with_epsilon(config.ppo.adam_eps as f32).init();
         let hidden = if c.gru { c.hidden } else { 0 };
@@ -179,15 +171,14 @@ impl Trainer {
             critic_h: vec![0.0; state_len],
             starts: vec![true; config.n_envs],
             scratch: Scratch {
-                features: Vec::new(),
-                messages: Vec::new(),
                 actions: vec![0; config.n_envs * spec.n_agents],
                 log_probs: vec![0.0; spec.n_actions],
             },
             env_steps,
             iteration: 0,
             config,
-            components,
+            critic_input,
+            ext,
             factory,
             spec,
             metric_names,
@@ -195,7 +186,6 @@ impl Trainer {
             train_device,
             model,
             optim,
-            eva,
             fused,
             venv,
         })
@@ -244,7 +234,7 @@ impl Trainer {
 
     /// EVA-Gen's belief sampler FLOPs per decision (one sample of one agent), if any.
     pub fn belief_flops_per_decision(&self) -> Option<u64> {
-        self.eva.as_ref().map(EvaGen::flops_per_decision)
+        self.ext.flops_per_decision()
     }
 
     /// The per-sample weights of the last rollout's PPO loss (EVA-Gen: ρ; otherwise ones).
@@ -268,32 +258,28 @@ impl Trainer {
         let episodes = self.collect(&mut timing);
         let t1 = Instant::now();
         timing.act_s = (t1 - t0).as_secs_f64() - timing.env_s - timing.belief_s;
-        self.components.bonus.add(&mut self.rollout);
+        self.ext.before_advantages(&mut self.rollout)?;
         let p = &self.config.ppo;
         self.rollout.compute_advantages(p.gamma as f32, p.gae_lambda as f32);
-        self.components.weighting.weigh(&mut self.rollout);
+        self.rollout.weights.fill(1.0);
         let t2 = Instant::now();
         timing.advantage_s = (t2 - t1).as_secs_f64();
-        let (sampling, eva) = match (&mut self.eva, &self.model.critic) {
-            (Some(learner), Critic::Latent(critic)) => {
-                let (w, stats) = learner.learn(&critic.valid(), &mut self.rollout)?;
-                for (loss, value) in [("diffusion", stats.diffusion_loss), ("message KL", stats.kl)] {
-                    if !value.is_finite() {
-                        return Err(Error::NonFiniteLoss {
-                            loss,
-                            value,
-                            step: self.env_steps,
-                            last_checkpoint: None,
-                        });
-                    }
+        let after = self.ext.after_advantages(&self.model.critic, &mut self.rollout)?;
+        if let Some(stats) = &after.eva {
+            for (loss, value) in [("diffusion", stats.diffusion_loss), ("message KL", stats.kl)] {
+                if !value.is_finite() {
+                    return Err(Error::NonFiniteLoss {
+                        loss,
+                        value,
+                        step: self.env_steps,
+                        last_checkpoint: None,
+                    });
                 }
-                (Some(w), Some(stats))
             }
-            _ => (None, None),
-        };
+        }
         let t3 = Instant::now();
         timing.eva_learn_s = (t3 - t2).as_secs_f64();
-        let losses = self.update(sampling.as_deref())?;
+        let losses = self.update(after.sampling.as_deref())?;
         timing.update_s = t3.elapsed().as_secs_f64();
         self.iteration += 1;
         Ok(IterStats {
@@ -302,7 +288,7 @@ impl Trainer {
             train: EpisodeSummary::of(&episodes, self.metric_names),
             losses,
             timing,
-            eva,
+            eva: after.eva,
         })
     }
 

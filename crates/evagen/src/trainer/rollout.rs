@@ -5,59 +5,26 @@ use std::time::Instant;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 
-use super::{Scratch, Timing, Trainer, actor_dims};
-use crate::components::{Components, write_one_hot};
+use super::{Timing, Trainer};
+use crate::components::CriticInput;
 use crate::envs::{EnvSpec, EpisodeMetrics, FinishedEpisode};
 use crate::model::Critic;
 use crate::nn::Recurrence;
 use crate::ppo::dist::{masked_log_softmax, sample};
 
-/// Writes `[E × N × Fa]` actor inputs for the observations `obs` `[E × N × obs_dim]`.
-pub(super) fn write_actor_inputs(
-    components: &mut Components,
-    spec: &EnvSpec,
-    obs: &[f32],
-    scratch: &mut Scratch,
-    out: &mut [f32],
-) {
-    let (fd, md, width) = actor_dims(components, spec);
-    let (n, od) = (spec.n_agents, spec.obs_dim);
-    scratch.features.resize(n * fd, 0.0);
-    scratch.messages.resize(n * md, 0.0);
-    for (env_obs, env_out) in obs.chunks_exact(n * od).zip(out.chunks_exact_mut(n * width)) {
-        for i in 0..n {
-            components
-                .perception
-                .perceive(&env_obs[i * od..(i + 1) * od], &mut scratch.features[i * fd..(i + 1) * fd]);
-        }
-        components.messenger.exchange(&scratch.features, &mut scratch.messages);
-        for (i, row) in env_out.chunks_exact_mut(width).enumerate() {
-            row[..fd].copy_from_slice(&scratch.features[i * fd..(i + 1) * fd]);
-            row[fd..fd + md].copy_from_slice(&scratch.messages[i * md..(i + 1) * md]);
-            write_one_hot(i, &mut row[fd + md..]);
-        }
-    }
-}
-
 /// Writes `[E × N × Fc]` critic inputs.
 pub(super) fn write_critic_inputs(
-    components: &Components,
+    critic: &dyn CriticInput,
     spec: &EnvSpec,
     obs: &[f32],
     state: &[f32],
     out: &mut [f32],
 ) {
     let (n, od, sd) = (spec.n_agents, spec.obs_dim, spec.state_dim);
-    let width = components.critic.dim(spec);
+    let width = critic.dim(spec);
     for (e, env_out) in out.chunks_exact_mut(n * width).enumerate() {
         for (i, row) in env_out.chunks_exact_mut(width).enumerate() {
-            components.critic.write(
-                spec,
-                &obs[e * n * od..(e + 1) * n * od],
-                &state[e * sd..(e + 1) * sd],
-                i,
-                row,
-            );
+            critic.write(spec, &obs[e * n * od..(e + 1) * n * od], &state[e * sd..(e + 1) * sd], i, row);
         }
     }
 }
@@ -145,22 +112,11 @@ impl Trainer {
             let s = t * per_step;
             let r = &mut self.rollout;
             let actor_in = &mut r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in];
-            match &mut self.eva {
-                Some(eva) => {
-                    let start = Instant::now();
-                    eva.perceive(self.venv.obs(), self.venv.state(), actor_in, Some(s), &mut self.rng);
-                    timing.belief_s += start.elapsed().as_secs_f64();
-                }
-                None => write_actor_inputs(
-                    &mut self.components,
-                    &self.spec,
-                    self.venv.obs(),
-                    &mut self.scratch,
-                    actor_in,
-                ),
-            }
+            let start = Instant::now();
+            self.ext.perceive(self.venv.obs(), self.venv.state(), actor_in, Some(s), &mut self.rng);
+            timing.belief_s += start.elapsed().as_secs_f64();
             write_critic_inputs(
-                &self.components,
+                &*self.critic_input,
                 &self.spec,
                 self.venv.obs(),
                 self.venv.state(),
@@ -214,7 +170,7 @@ impl Trainer {
             r.truncated[t * e_count..(t + 1) * e_count].copy_from_slice(self.venv.truncated());
             if self.venv.truncated().iter().any(|&x| x) {
                 write_critic_inputs(
-                    &self.components,
+                    &*self.critic_input,
                     &self.spec,
                     self.venv.final_obs(),
                     self.venv.final_state(),
@@ -233,7 +189,13 @@ impl Trainer {
             }
         }
         let mut last_in = vec![0.0; per_step * d.critic_in];
-        write_critic_inputs(&self.components, &self.spec, self.venv.obs(), self.venv.state(), &mut last_in);
+        write_critic_inputs(
+            &*self.critic_input,
+            &self.spec,
+            self.venv.obs(),
+            self.venv.state(),
+            &mut last_in,
+        );
         if recurrent {
             reset_hidden(&mut self.critic_h, &self.starts, d.hidden);
         }

@@ -10,7 +10,6 @@ use crate::checkpoint;
 use crate::config::Config;
 use crate::envs::EnvRng;
 use crate::error::Error;
-use crate::eva::learner::EvaGen;
 use crate::ppo::ValueNorm;
 
 /// The checkpoint header.
@@ -48,12 +47,7 @@ impl Trainer {
                 header: serde_json::to_vec(&header).map_err(|e| fail("header", &e))?,
                 model: model.to_vec(),
                 optimizer: optimizer.to_vec(),
-                eva: self
-                    .eva
-                    .as_ref()
-                    .map(EvaGen::to_bytes)
-                    .transpose()
-                    .map_err(|e| fail("EVA-Gen learner", &e))?,
+                eva: self.ext.state().map_err(|e| fail("extension's state", &e))?,
             },
         )
     }
@@ -89,10 +83,7 @@ impl Trainer {
             .clone()
             .from_bytes(Bytes::from_bytes_vec(parts.optimizer))
             .map_err(|e| bad(format!("unreadable optimizer state: {e}")))?;
-        if let Some(eva) = &mut t.eva {
-            let bytes = parts.eva.ok_or_else(|| bad("it holds no EVA-Gen learner state".into()))?;
-            eva.restore(&bytes).map_err(|e| bad(format!("unreadable EVA-Gen learner state: {e}")))?;
-        }
+        t.ext.restore(parts.eva.as_deref()).map_err(bad)?;
         t.refresh_fused();
         t.rng = header.rng;
         t.value_norm = header.value_norm;

@@ -71,11 +71,12 @@ pub struct Timing {
     /// Acting: building inputs, network forwards, sampling, storing the rollout (EVA-Gen's
     /// belief sampling excluded).
     pub act_s: f64,
-    /// EVA-Gen's belief sampling and messages while acting.
+    /// The extension's perceive hook while acting (EVA-Gen: messages and beliefs).
     pub belief_s: f64,
-    /// Bonus, GAE and sample weights.
+    /// The extension's before-advantages hook (intrinsic rewards) and GAE.
     pub advantage_s: f64,
-    /// EVA-Gen's learner: diffusion model, messenger, sample weights.
+    /// The extension's after-advantages hook (EVA-Gen's learner: sample weights, diffusion
+    /// model, messenger).
     pub eva_learn_s: f64,
     /// The PPO update.
     pub update_s: f64,

@@ -7,7 +7,6 @@ use rand::seq::SliceRandom;
 use super::{LossStats, Trainer};
 use crate::error::Error;
 use crate::eva::weighted::WeightedSampler;
-use crate::model::Critic;
 use crate::ppo::loss::LossCoefs;
 use crate::ppo::{MiniBatch, clip_global_norm};
 
@@ -55,7 +54,7 @@ impl Trainer {
     /// The PPO loss terms of one minibatch under the current model, with the aux term.
     pub(super) fn loss(&self, mb: &MiniBatch) -> crate::ppo::loss::LossTerms {
         let mut terms = self.model.loss(mb, &self.coefs());
-        if let Some(aux) = self.components.aux.loss(mb) {
+        if let Some(aux) = self.ext.aux_loss(mb) {
             terms.total = terms.total + aux;
         }
         terms
@@ -140,9 +139,7 @@ impl Trainer {
                 }
                 self.model = self.optim.step(p.lr, self.model.clone(), grads);
                 self.refresh_fused();
-                if let (Some(eva), Critic::Latent(critic)) = (&mut self.eva, &self.model.critic) {
-                    eva.track(&critic.encoder)?;
-                }
+                self.ext.after_optimizer_step(&self.model)?;
                 for (acc, v) in sum.iter_mut().zip(scalars[1..].iter().chain([&grad_norm])) {
                     *acc += f64::from(*v);
                 }
