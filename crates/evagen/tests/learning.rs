@@ -57,7 +57,15 @@ fn recurrent_mappo_solves_the_corridor() {
     check("mappo", &["network.gru=true", "network.chunk_len=10"]);
 }
 
-/// Measured: 320, 320 and 960 env steps, far fewer than MAPPO: "greedy" EVA-Gen still acts on a
+/// burn's autodiff (`fused = false`), the reference path the fused kernels are checked against,
+/// still trains a feed-forward and a recurrent policy.
+#[test]
+fn mappo_on_the_autodiff_path_solves_the_corridor() {
+    check("mappo", &["fused=false"]);
+    check("mappo", &["fused=false", "network.gru=true", "network.chunk_len=10"]);
+}
+
+/// Measured (fused learner): 1280, 1280 and 960 env steps, fewer than MAPPO's 5120, 1600, 3840: "greedy" EVA-Gen still acts on a
 /// sampled belief, so an untrained actor is already a randomised policy (greedy SR 0.44, 0, 0
 /// before any update), which un-sticks agents that a deterministic MAPPO policy leaves stuck.
 #[test]
@@ -67,8 +75,8 @@ fn eva_gen_solves_the_corridor() {
 
 /// The actor sees only [ẑ_i, id]. The corridor's optimal policy is "always right", so this
 /// checks that a belief-only actor learns, not that the belief is informative (that is
-/// `tests/eva.rs`, the falling belief error). Twice the budget: measured 5760, 5760 and 23680
-/// env steps.
+/// `tests/eva.rs`, the falling belief error). Twice the budget: measured 2880, 5440 and 2560
+/// env steps with the fused learner (5760, 5760 and 23680 on burn's autodiff before it).
 #[test]
 fn eva_gen_solves_the_corridor_from_its_belief_alone() {
     check_within(
