@@ -66,8 +66,9 @@ fn mappo_on_the_autodiff_path_solves_the_corridor() {
 }
 
 /// Measured (fused learner): 1280, 1280 and 960 env steps, fewer than MAPPO's 5120, 1600 and
-/// 3840: "greedy" EVA-Gen still acts on a sampled belief, so an untrained actor is already a randomised policy (greedy SR 0.44, 0, 0
-/// before any update), which un-sticks agents that a deterministic MAPPO policy leaves stuck.
+/// 3840: "greedy" EVA-Gen still acts on a sampled belief, so an untrained actor is already a
+/// randomised policy (greedy SR 0.44, 0, 0 before any update, measured on burn's autodiff),
+/// which un-sticks agents that a deterministic MAPPO policy leaves stuck.
 #[test]
 fn eva_gen_solves_the_corridor() {
     check("eva-gen", &[]);
