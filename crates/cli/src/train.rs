@@ -224,7 +224,7 @@ pub fn run_bench_train(args: &BenchTrainArgs) -> Result<()> {
         let t = &r.timing;
         let pct = |x: f64| 100.0 * x / r.seconds;
         println!(
-            "time: env {:.0}%, acting {:.0}%, beliefs {:.0}%, advantages {:.0}%, EVA-Gen learner {:.0}%, update {:.0}%",
+            "time: env {:.0}%, acting {:.0}%, perceive hook (EVA-Gen beliefs) {:.0}%, advantages {:.0}%, after-advantages hook (EVA-Gen learner) {:.0}%, update {:.0}%",
             pct(t.env_s),
             pct(t.act_s),
             pct(t.belief_s),
