@@ -1,13 +1,12 @@
 //! Each `<task>/mace` preset reproduces MACE's own GridWorld trajectories exactly
-//! (`shared/fixtures/mace_gridworld_trajectories.json`): every observation, reward, `done`
-//! and truncation.
+//! (`tests/fixtures/mace_gridworld_trajectories.json`, recorded from MACE's code; provenance in
+//! `tests/fixtures/README.md`): every observation, reward, `done` and truncation.
 
 use evagen_envs::{Views, make_env};
 use serde_json::Value;
 
 fn fixture() -> Value {
-    let path =
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/fixtures/mace_gridworld_trajectories.json");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/mace_gridworld_trajectories.json");
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read fixture {path}: {e}"));
     serde_json::from_str(&text).expect("fixture is JSON")
 }
