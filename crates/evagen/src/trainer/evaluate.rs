@@ -3,12 +3,12 @@
 use burn::module::Module;
 use rand::SeedableRng;
 
-use super::rollout::{infer, reset_hidden, transpose};
+use super::rollout::{each_policy, reset_hidden, transpose};
 use super::{EVA_STREAM, EVAL_ACTION_STREAM, EVAL_STREAM, EpisodeSummary, Trainer};
 use crate::config::EvalPolicy;
 use crate::envs::{EnvRng, EpisodeMetrics, VecEnv, derive_seed};
 use crate::error::Error;
-use crate::ppo::dist::{greedy, masked_log_softmax, sample};
+use crate::ppo::dist::{greedy, sample};
 
 impl Trainer {
     /// Evaluation under the config's `eval_policy` (greedy by default): one episode in each of
@@ -24,7 +24,6 @@ impl Trainer {
         let mut h = vec![0.0; n * episodes * hidden];
         let mut inputs = vec![0.0; episodes * n * width];
         let mut actions = vec![0; episodes * n];
-        let mut log_probs = vec![0.0; a];
         let mut results: Vec<Option<EpisodeMetrics>> = vec![None; episodes];
         let mut noise =
             EnvRng::seed_from_u64(derive_seed(derive_seed(self.config.seed, EVAL_STREAM), EVA_STREAM));
@@ -36,22 +35,14 @@ impl Trainer {
         while results.iter().any(Option::is_none) {
             self.ext.perceive(venv.obs(), venv.state(), &mut inputs, None, &mut noise);
             let x = transpose(&inputs, episodes, n, width);
-            let h_in = (hidden > 0).then_some(&h[..]);
-            let (logits, h_next) = match &mut self.fused {
-                Some(f) => f.act(&x, n, h_in),
-                None => infer(|x, r| model.actor.forward(x, r), &self.device, x, n, width, h_in),
-            };
-            for e in 0..episodes {
-                for i in 0..n {
-                    let row = (i * episodes + e) * a;
-                    let k = (e * n + i) * a;
-                    masked_log_softmax(&logits[row..row + a], &venv.avail()[k..k + a], &mut log_probs);
-                    actions[e * n + i] = match self.config.eval_policy {
-                        EvalPolicy::Greedy => greedy(&log_probs),
-                        EvalPolicy::Sample => sample(&log_probs, &mut act_rng).0,
-                    };
-                }
-            }
+            let (logits, h_next) = self.actor_logits(&model.actor, x, (hidden > 0).then_some(&h[..]));
+            let policy = self.config.eval_policy;
+            each_policy(&logits, venv.avail(), n, a, |k, logp| {
+                actions[k] = match policy {
+                    EvalPolicy::Greedy => greedy(logp),
+                    EvalPolicy::Sample => sample(logp, &mut act_rng).0,
+                };
+            });
             done.fill(false);
             for f in venv.step(&actions) {
                 results[f.env].get_or_insert(f.metrics);

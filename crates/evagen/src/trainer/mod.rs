@@ -62,7 +62,6 @@ fn cap_threads(threads: usize) {
 /// Reusable host buffers of the acting path.
 struct Scratch {
     actions: Vec<usize>,
-    log_probs: Vec<f32>,
 }
 
 /// A learner with its environments.
@@ -170,10 +169,7 @@ impl Trainer {
             actor_h: vec![0.0; state_len],
             critic_h: vec![0.0; state_len],
             starts: vec![true; config.n_envs],
-            scratch: Scratch {
-                actions: vec![0; config.n_envs * spec.n_agents],
-                log_probs: vec![0.0; spec.n_actions],
-            },
+            scratch: Scratch { actions: vec![0; config.n_envs * spec.n_agents] },
             env_steps,
             iteration: 0,
             config,

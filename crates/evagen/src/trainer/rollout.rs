@@ -9,7 +9,9 @@ use super::{Timing, Trainer};
 use crate::components::CriticInput;
 use crate::envs::{EnvSpec, EpisodeMetrics, FinishedEpisode};
 use crate::model::Critic;
+use crate::nn::Net;
 use crate::nn::Recurrence;
+use crate::ppo::Rollout;
 use crate::ppo::dist::{masked_log_softmax, sample};
 
 /// Writes `[E × N × Fc]` critic inputs.
@@ -67,6 +69,32 @@ pub(super) fn infer(
     (read(out), h.map(read))
 }
 
+/// For every agent of every env, in env-major order `k = e·N + i`: the masked log-softmax of
+/// its row of the agent-major `logits` `[N × E × A]` under its actions' availability `avail`
+/// (env-major `[E × N × A]`), handed to `pick(k, log_probs)`.
+pub(super) fn each_policy(
+    logits: &[f32],
+    avail: &[bool],
+    agents: usize,
+    actions: usize,
+    mut pick: impl FnMut(usize, &[f32]),
+) {
+    let envs = avail.len() / (agents * actions);
+    let mut log_probs = vec![0.0; actions];
+    for e in 0..envs {
+        for i in 0..agents {
+            let k = e * agents + i;
+            let row = (i * envs + e) * actions;
+            masked_log_softmax(
+                &logits[row..row + actions],
+                &avail[k * actions..(k + 1) * actions],
+                &mut log_probs,
+            );
+            pick(k, &log_probs);
+        }
+    }
+}
+
 /// Zeroes the agent-major GRU state `[N × E × H]` of every env in `reset`.
 pub(super) fn reset_hidden(h: &mut [f32], reset: &[bool], hidden: usize) {
     let e_count = reset.len();
@@ -78,6 +106,21 @@ pub(super) fn reset_hidden(h: &mut [f32], reset: &[bool], hidden: usize) {
 }
 
 impl Trainer {
+    /// The actor's agent-major logits `[N × E × A]` for agent-major inputs `x [N × E × Fa]`
+    /// under GRU state `h`, through the fused path or burn, and the new state.
+    pub(super) fn actor_logits(
+        &mut self,
+        actor: &Net,
+        x: Vec<f32>,
+        h: Option<&[f32]>,
+    ) -> (Vec<f32>, Option<Vec<f32>>) {
+        let (n, f) = (self.spec.n_agents, self.rollout.dims.actor_in);
+        match &mut self.fused {
+            Some(fused) => fused.act(&x, n, h),
+            None => infer(|x, r| actor.forward(x, r), &self.device, x, n, f, h),
+        }
+    }
+
     /// Values (de-normalised) of the critic inputs `[E × N × Fc]` under GRU state `h`.
     pub(super) fn values(
         &mut self,
@@ -133,30 +176,20 @@ impl Trainer {
             }
             let x =
                 transpose(&r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in], e_count, n, d.actor_in);
-            let h = recurrent.then_some(&self.actor_h[..]);
-            let (logits, actor_h) = match &mut self.fused {
-                Some(f) => f.act(&x, n, h),
-                None => infer(|x, r| model.actor.forward(x, r), &self.device, x, n, d.actor_in, h),
-            };
+            let h = recurrent.then(|| self.actor_h.clone());
+            let (logits, actor_h) = self.actor_logits(&model.actor, x, h.as_deref());
             let critic_in = self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in].to_vec();
             let critic_h = recurrent.then(|| self.critic_h.clone());
             let (values, critic_h) = self.values(&model.critic, &critic_in, critic_h.as_deref());
+            let Rollout { avail, actions, log_probs, .. } = &mut self.rollout;
+            let (rng, step_actions) = (&mut self.rng, &mut self.scratch.actions);
+            each_policy(&logits, &avail[s * a..(s + per_step) * a], n, a, |k, logp| {
+                let (action, lp) = sample(logp, rng);
+                step_actions[k] = action;
+                actions[s + k] = action;
+                log_probs[s + k] = lp;
+            });
             let r = &mut self.rollout;
-            for e in 0..e_count {
-                for i in 0..n {
-                    let k = s + e * n + i;
-                    let row = (i * e_count + e) * a;
-                    masked_log_softmax(
-                        &logits[row..row + a],
-                        &r.avail[k * a..(k + 1) * a],
-                        &mut self.scratch.log_probs,
-                    );
-                    let (action, lp) = sample(&self.scratch.log_probs, &mut self.rng);
-                    self.scratch.actions[e * n + i] = action;
-                    r.actions[k] = action;
-                    r.log_probs[k] = lp;
-                }
-            }
             r.values[s..s + per_step].copy_from_slice(&values);
             let start = Instant::now();
             let finished: Vec<FinishedEpisode> = self.venv.step(&self.scratch.actions).to_vec();
