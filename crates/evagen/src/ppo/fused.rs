@@ -147,7 +147,9 @@ impl FusedLearner {
         }
     }
 
-    /// The same learner running at most `rows` samples per pass (default [`ROWS_PER_PASS`]).
+    /// The same learner running at most `rows` samples per pass (default [`ROWS_PER_PASS`]);
+    /// tests use it to cut small minibatches into several passes.
+    #[cfg(test)]
     pub fn with_rows_per_pass(self, rows: usize) -> FusedLearner {
         FusedLearner { rows_per_pass: rows, ..self }
     }

@@ -176,10 +176,11 @@ impl Trainer {
             }
             let x =
                 transpose(&r.actor_in[s * d.actor_in..(s + per_step) * d.actor_in], e_count, n, d.actor_in);
-            let h = recurrent.then(|| self.actor_h.clone());
+            // The states are replaced by the step's new ones below, so they can be moved out.
+            let h = recurrent.then(|| std::mem::take(&mut self.actor_h));
             let (logits, actor_h) = self.actor_logits(&model.actor, x, h.as_deref());
             let critic_in = self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in].to_vec();
-            let critic_h = recurrent.then(|| self.critic_h.clone());
+            let critic_h = recurrent.then(|| std::mem::take(&mut self.critic_h));
             let (values, critic_h) = self.values(&model.critic, &critic_in, critic_h.as_deref());
             let Rollout { avail, actions, log_probs, .. } = &mut self.rollout;
             let (rng, step_actions) = (&mut self.rng, &mut self.scratch.actions);

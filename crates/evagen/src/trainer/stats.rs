@@ -88,11 +88,6 @@ impl Timing {
         self.env_s + self.act_s + self.belief_s
     }
 
-    /// All phases.
-    pub fn total_s(&self) -> f64 {
-        self.rollout_s() + self.advantage_s + self.eva_learn_s + self.update_s
-    }
-
     /// Adds `other`'s seconds.
     pub fn add(&mut self, other: &Timing) {
         self.env_s += other.env_s;
