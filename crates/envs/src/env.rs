@@ -50,6 +50,16 @@ impl EpisodeMetrics {
     pub const MAX_EXTRA: usize = 8;
 }
 
+/// A discrete key of one agent's situation for count-based exploration (MACE's visit counts
+/// and hindsight tables): the agent's exact cell and the discrete flags it observes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct CountKey {
+    /// The agent's exact position as one index (GridWorld: `x · 30 + y`, x the row).
+    pub cell: u32,
+    /// The discrete features of its observation, one bit each (GridWorld: the door flags).
+    pub flags: u32,
+}
+
 /// What one step returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepOutcome {
@@ -85,6 +95,13 @@ pub trait MultiAgentEnv: Send {
 
     /// Applies one action per agent (each legal under the last mask) and writes the next views.
     fn step(&mut self, actions: &[usize], out: Views<'_>) -> StepOutcome;
+
+    /// Writes each agent's [`CountKey`] into `out` (`[N]`) and returns true; returns false,
+    /// leaving `out` alone, if the env has no discrete cells (count-based exploration then
+    /// hashes the observation instead).
+    fn count_keys(&self, _out: &mut [CountKey]) -> bool {
+        false
+    }
 
     /// A privileged scripted policy (it may read the true state), for tests and rendering.
     fn scripted_actions(&mut self, rng: &mut EnvRng, actions: &mut [usize]);

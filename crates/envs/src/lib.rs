@@ -14,7 +14,7 @@ pub mod render;
 pub mod seeding;
 pub mod vec_env;
 
-pub use env::{EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
+pub use env::{CountKey, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
 pub use registry::{EnvError, EnvInfo, make_env};
 pub use seeding::{EnvRng, derive_seed, env_rng};
 pub use vec_env::{FinishedEpisode, VecEnv};

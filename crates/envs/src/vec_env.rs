@@ -2,7 +2,7 @@
 
 use rand::RngCore;
 
-use crate::env::{EnvSpec, EpisodeMetrics, MultiAgentEnv, Views};
+use crate::env::{CountKey, EnvSpec, EpisodeMetrics, MultiAgentEnv, Views};
 use crate::seeding::{EnvRng, env_rng};
 
 /// One env of a [`VecEnv`] with its episode-seed stream.
@@ -13,9 +13,10 @@ struct Lane {
 }
 
 impl Lane {
-    fn reset(&mut self, views: Views<'_>) {
+    fn reset(&mut self, views: Views<'_>, keys: &mut [CountKey]) {
         self.episode_seed = self.seeds.next_u64();
         self.env.reset(self.episode_seed, views);
+        self.env.count_keys(keys);
     }
 }
 
@@ -41,6 +42,8 @@ struct Buffers {
     terminated: Vec<bool>,
     truncated: Vec<bool>,
     ended: Vec<Option<(u64, EpisodeMetrics)>>,
+    keys: Vec<CountKey>,
+    final_keys: Vec<CountKey>,
 }
 
 /// E copies of one environment stepped in lockstep.
@@ -56,6 +59,7 @@ pub struct VecEnv {
     buf: Buffers,
     finished: Vec<FinishedEpisode>,
     pool: Option<rayon::ThreadPool>,
+    has_count_keys: bool,
 }
 
 impl VecEnv {
@@ -81,7 +85,10 @@ impl VecEnv {
             terminated: vec![false; e],
             truncated: vec![false; e],
             ended: vec![None; e],
+            keys: vec![CountKey::default(); e * spec.n_agents],
+            final_keys: vec![CountKey::default(); e * spec.n_agents],
         };
+        let has_count_keys = envs[0].count_keys(&mut vec![CountKey::default(); spec.n_agents]);
         let lanes = envs
             .into_iter()
             .enumerate()
@@ -89,7 +96,8 @@ impl VecEnv {
             .collect();
         let pool = (threads > 1)
             .then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("rayon pool"));
-        let mut venv = VecEnv { spec, metric_names, lanes, buf, finished: Vec::with_capacity(e), pool };
+        let finished = Vec::with_capacity(e);
+        let mut venv = VecEnv { spec, metric_names, lanes, buf, finished, pool, has_count_keys };
         venv.reset_all();
         venv
     }
@@ -97,13 +105,15 @@ impl VecEnv {
     /// Starts a fresh episode in every env (drawing new episode seeds).
     pub fn reset_all(&mut self) {
         let (od, sd, ad) = self.dims();
+        let n = self.spec.n_agents;
         let b = &mut self.buf;
         for (k, lane) in self.lanes.iter_mut().enumerate() {
-            lane.reset(Views {
+            let views = Views {
                 obs: &mut b.obs[k * od..(k + 1) * od],
                 state: &mut b.state[k * sd..(k + 1) * sd],
                 avail: &mut b.avail[k * ad..(k + 1) * ad],
-            });
+            };
+            lane.reset(views, &mut b.keys[k * n..(k + 1) * n]);
         }
     }
 
@@ -135,6 +145,8 @@ impl VecEnv {
                     terminated: &mut b.terminated,
                     truncated: &mut b.truncated,
                     ended: &mut b.ended,
+                    keys: &mut b.keys,
+                    final_keys: &mut b.final_keys,
                 },
             ),
             Some(pool) => {
@@ -154,8 +166,16 @@ impl VecEnv {
                         .zip(b.terminated.par_chunks_mut(per))
                         .zip(b.truncated.par_chunks_mut(per))
                         .zip(b.ended.par_chunks_mut(per))
+                        .zip(b.keys.par_chunks_mut(per * n))
+                        .zip(b.final_keys.par_chunks_mut(per * n))
                         .for_each(
-                            |((((((((((lanes, acts), obs), state), avail), fo), fs), r), te), tr), en)| {
+                            |(
+                                (
+                                    ((((((((((lanes, acts), obs), state), avail), fo), fs), r), te), tr), en),
+                                    k,
+                                ),
+                                fk,
+                            )| {
                                 let out = BlockBuffers {
                                     obs,
                                     state,
@@ -166,6 +186,8 @@ impl VecEnv {
                                     terminated: te,
                                     truncated: tr,
                                     ended: en,
+                                    keys: k,
+                                    final_keys: fk,
                                 };
                                 step_block(lanes, acts, out);
                             },
@@ -230,6 +252,15 @@ impl VecEnv {
     pub fn final_state(&self) -> &[f32] {
         &self.buf.final_state
     }
+    /// Each agent's [`CountKey`] for the observations to act on, `[E × N]`, if the env has them.
+    pub fn count_keys(&self) -> Option<&[CountKey]> {
+        self.has_count_keys.then_some(&self.buf.keys[..])
+    }
+    /// The [`CountKey`]s of the final observations of episodes that ended on the last step
+    /// (valid where done), `[E × N]`, if the env has them.
+    pub fn final_count_keys(&self) -> Option<&[CountKey]> {
+        self.has_count_keys.then_some(&self.buf.final_keys[..])
+    }
     /// Seed of the episode now running in env `k`.
     pub fn episode_seed(&self, k: usize) -> u64 {
         self.lanes[k].episode_seed
@@ -247,6 +278,8 @@ struct BlockBuffers<'a> {
     terminated: &'a mut [bool],
     truncated: &'a mut [bool],
     ended: &'a mut [Option<(u64, EpisodeMetrics)>],
+    keys: &'a mut [CountKey],
+    final_keys: &'a mut [CountKey],
 }
 
 /// Steps a block of envs serially; a finished env keeps its final views and is reset.
@@ -259,6 +292,8 @@ fn step_block(lanes: &mut [Lane], actions: &[usize], out: BlockBuffers<'_>) {
         let (obs, state) = (&mut out.obs[k * od..(k + 1) * od], &mut out.state[k * sd..(k + 1) * sd]);
         let avail = &mut out.avail[k * ad..(k + 1) * ad];
         let r = lane.env.step(&actions[k * n..(k + 1) * n], Views { obs, state, avail });
+        let keys = &mut out.keys[k * n..(k + 1) * n];
+        lane.env.count_keys(keys);
         out.reward[k] = r.reward;
         out.terminated[k] = r.terminated;
         out.truncated[k] = r.truncated;
@@ -268,7 +303,8 @@ fn step_block(lanes: &mut [Lane], actions: &[usize], out: BlockBuffers<'_>) {
             out.final_state[k * sd..(k + 1) * sd].copy_from_slice(state);
             let metrics = r.metrics.expect("an env must report metrics on the step that ends an episode");
             out.ended[k] = Some((lane.episode_seed, metrics));
-            lane.reset(Views { obs, state, avail });
+            out.final_keys[k * n..(k + 1) * n].copy_from_slice(keys);
+            lane.reset(Views { obs, state, avail }, keys);
         }
     }
 }

@@ -1,8 +1,9 @@
 //! Checkpoint files: a JSON header (config, counters, RNG and normaliser state), the model's
-//! burnpack record, the optimizer's record and, for EVA-Gen runs, its learner's state, with a
-//! checksum, written atomically.
+//! burnpack record, the optimizer's record, the extension's state (EVA-Gen's learner) and the
+//! bonus's state (MACE's counts), with a checksum, written atomically.
 //!
-//! Layout: `EVGNCKPT` · u32 format · sections (header, model, optimizer[, eva]) · u64 FNV-1a
+//! Layout: `EVGNCKPT` · u32 format · sections (header, model, optimizer, extension, bonus; an
+//! empty section is an absent state) · u64 FNV-1a
 //! checksum of everything before it, where sections = u32 count · (u64 length · bytes) × count.
 //! All integers little-endian. [`pack`] / [`unpack`] also nest sections inside one part.
 
@@ -13,7 +14,7 @@ use crate::error::Error;
 
 const MAGIC: &[u8; 8] = b"EVGNCKPT";
 /// Version of the file layout; bump on any change.
-pub const FORMAT: u32 = 2;
+pub const FORMAT: u32 = 3;
 
 /// FNV-1a, 64 bit (Fowler, Noll, Vo).
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -29,8 +30,10 @@ pub struct Parts {
     pub model: Vec<u8>,
     /// Optimizer record.
     pub optimizer: Vec<u8>,
-    /// EVA-Gen's learner (EVA-Gen runs only).
-    pub eva: Option<Vec<u8>>,
+    /// The extension's state (EVA-Gen runs only).
+    pub extension: Option<Vec<u8>>,
+    /// The bonus's state (runs with a bonus only).
+    pub bonus: Option<Vec<u8>>,
 }
 
 /// Length-prefixed sections: u32 count · (u64 length · bytes) × count.
@@ -82,8 +85,14 @@ pub fn f32s(bytes: &[u8]) -> Result<Vec<f32>, String> {
 /// Writes `parts` to `path` through a temporary file and a rename, so a crash never leaves a
 /// partial checkpoint under the final name.
 pub fn write(path: &Path, parts: &Parts) -> Result<(), Error> {
-    let mut sections = vec![&parts.header[..], &parts.model[..], &parts.optimizer[..]];
-    sections.extend(parts.eva.as_deref());
+    let (extension, bonus) = (parts.extension.as_deref(), parts.bonus.as_deref());
+    let sections = [
+        &parts.header[..],
+        &parts.model,
+        &parts.optimizer,
+        extension.unwrap_or_default(),
+        bonus.unwrap_or_default(),
+    ];
     let mut buf = MAGIC.to_vec();
     buf.extend_from_slice(&FORMAT.to_le_bytes());
     buf.extend_from_slice(&pack(&sections));
@@ -119,14 +128,16 @@ pub fn read(path: &Path) -> Result<Parts, Error> {
         return Err(bad(&format!("format {format}, this build reads format {FORMAT}")));
     }
     let sections = unpack(&body[12..]).map_err(|e| bad(&e))?;
+    let optional = |s: &[u8]| (!s.is_empty()).then(|| s.to_vec());
     match sections[..] {
-        [header, model, optimizer] | [header, model, optimizer, _] => Ok(Parts {
+        [header, model, optimizer, extension, bonus] => Ok(Parts {
             header: header.to_vec(),
             model: model.to_vec(),
             optimizer: optimizer.to_vec(),
-            eva: sections.get(3).map(|e| e.to_vec()),
+            extension: optional(extension),
+            bonus: optional(bonus),
         }),
-        _ => Err(bad(&format!("{} sections, expected 3 or 4", sections.len()))),
+        _ => Err(bad(&format!("{} sections, expected 5", sections.len()))),
     }
 }
 
@@ -139,12 +150,13 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("evagen-ckpt-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.ckpt");
-        for eva in [None, Some(vec![7; 9])] {
+        for (extension, bonus) in [(None, Some(vec![3])), (Some(vec![7; 9]), None)] {
             let parts = Parts {
                 header: b"{}".to_vec(),
                 model: vec![1, 2, 3],
                 optimizer: vec![9; 100],
-                eva: eva.clone(),
+                extension: extension.clone(),
+                bonus: bonus.clone(),
             };
             write(&path, &parts).unwrap();
             assert!(!temp_path(&path).exists());
@@ -153,7 +165,7 @@ mod tests {
                 (back.header, back.model, back.optimizer),
                 (parts.header, parts.model, parts.optimizer)
             );
-            assert_eq!(back.eva, eva);
+            assert_eq!((back.extension, back.bonus), (extension, bonus));
         }
         let mut bytes = std::fs::read(&path).unwrap();
         bytes[20] ^= 1;

@@ -9,6 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use toml::Value;
 
+use crate::bonus::{BonusKind, MaceConfig};
 use crate::error::{Error, nearest};
 use crate::eva::config::EvaConfig;
 use crate::nn::NetConfig;
@@ -134,8 +135,12 @@ pub struct Config {
     pub ppo: PpoConfig,
     /// Network shape.
     pub network: NetConfig,
+    /// An exploration bonus added to the recipe's (`mace` on `mappo` runs as `mappo+mace`).
+    pub bonus: BonusKind,
     /// EVA-Gen hyperparameters (read by the `eva-gen*` recipes only).
     pub eva: EvaConfig,
+    /// MACE's bonus settings (read when the run has MACE's bonus).
+    pub mace: MaceConfig,
 }
 
 impl Default for Config {
@@ -156,7 +161,9 @@ impl Default for Config {
             device: "flex".into(),
             ppo: PpoConfig::default(),
             network: NetConfig::default(),
+            bonus: BonusKind::None,
             eva: EvaConfig::default(),
+            mace: MaceConfig::default(),
         }
     }
 }
@@ -294,6 +301,21 @@ impl Config {
         toml::to_string(self).expect("a config serialises to TOML")
     }
 
+    /// The bonus the run adds: the recipe's own, else the `bonus` key's.
+    pub fn bonus(&self) -> Result<BonusKind, Error> {
+        let recipe = Recipe::by_name(&self.algo)?;
+        Ok(if recipe.bonus == BonusKind::None { self.bonus } else { recipe.bonus })
+    }
+
+    /// The run's name for its method: the algorithm, with `+mace` where the bonus is an
+    /// extension of a recipe that has none of its own (e.g. `mappo+mace`).
+    pub fn label(&self) -> String {
+        match Recipe::by_name(&self.algo).map(|r| r.bonus) {
+            Ok(BonusKind::None) if self.bonus == BonusKind::Mace => format!("{}+mace", self.algo),
+            _ => self.algo.clone(),
+        }
+    }
+
     /// Env steps per rollout: `n_envs × rollout_len`.
     pub fn batch_steps(&self) -> u64 {
         (self.n_envs * self.rollout_len) as u64
@@ -362,6 +384,9 @@ impl Config {
         }
         if Recipe::by_name(&self.algo)?.eva().is_some() {
             self.eva.validate(&self.network)?;
+        }
+        if self.bonus()? == BonusKind::Mace {
+            self.mace.validate()?;
         }
         let chunk = if self.network.gru { self.network.chunk_len } else { 1 };
         if self.network.gru && !self.rollout_len.is_multiple_of(chunk) {

@@ -17,6 +17,7 @@
 
 pub use evagen_envs as envs;
 
+pub mod bonus;
 pub mod checkpoint;
 pub mod components;
 pub mod config;

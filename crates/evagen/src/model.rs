@@ -56,13 +56,14 @@ impl Critic {
 pub struct ActorCritic {
     /// Policy network.
     pub actor: Net,
-    /// Value network (always shared across agents; a plain critic's input carries the agent id).
+    /// Value network (a plain critic's input carries the agent id).
     pub critic: Critic,
 }
 
 impl ActorCritic {
-    /// Builds both networks; the actor has `n_agents` groups unless `c.shared_actor`. With
-    /// `latent` the critic is a [`LatentCritic`] on the `critic_in`-wide state.
+    /// Builds both networks; the actor has `n_agents` groups unless `c.shared_actor`, a plain
+    /// critic unless `c.shared_critic`. With `latent` the critic is a [`LatentCritic`] on the
+    /// `critic_in`-wide state.
     pub fn new(
         init: &mut Init<'_>,
         n_agents: usize,
@@ -76,7 +77,10 @@ impl ActorCritic {
         let actor = Net::new(init, actor_groups, actor_in, n_actions, 0.01, c);
         let critic = match latent {
             Some(l) => Critic::Latent(LatentCritic::new(init, critic_in, l)?),
-            None => Critic::Plain(Net::new(init, 1, critic_in, 1, 1.0, c)),
+            None => {
+                let groups = if c.shared_critic { 1 } else { n_agents };
+                Critic::Plain(Net::new(init, groups, critic_in, 1, 1.0, c))
+            }
         };
         Ok(ActorCritic { actor, critic })
     }

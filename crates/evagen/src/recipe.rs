@@ -1,12 +1,12 @@
-//! Algorithms as recipes: a critic input ([`crate::components`]) and an extension of the PPO
-//! core ([`crate::extension`]).
+//! Algorithms as recipes: a critic input ([`crate::components`]), an extension of the PPO
+//! core ([`crate::extension`]) and an exploration bonus ([`crate::bonus`]).
 //!
-//! [`RECIPES`] is the single table of every algorithm. Later algorithms (MACE, CMiMC,
-//! ExplabOff) add a variant to [`ExtensionKind`], its [`crate::extension::Extension`], and a row
-//! here. EVA-Gen's extension names its three switchable components ([`EvaKinds`], run by
+//! [`RECIPES`] is the single table of every algorithm. Later algorithms (CMiMC, ExplabOff) add
+//! a variant to [`ExtensionKind`], its [`crate::extension::Extension`], and a row here. EVA-Gen's extension names its three switchable components ([`EvaKinds`], run by
 //! [`crate::eva::learner::EvaGen`]); each ablation swaps exactly one of them (method.md,
 //! "Ablations").
 
+use crate::bonus::BonusKind;
 use crate::components::{CriticInput, GlobalState, LocalObs, State};
 use crate::error::Error;
 
@@ -76,7 +76,7 @@ pub enum ExtensionKind {
     EvaGen(EvaKinds),
 }
 
-/// One algorithm: a name, a critic input and an extension.
+/// One algorithm: a name, a critic input, an extension and a bonus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Recipe {
     /// The `algo` name in configs and on the command line.
@@ -85,20 +85,24 @@ pub struct Recipe {
     pub critic: CriticKind,
     /// What it adds to PPO.
     pub extension: ExtensionKind,
+    /// Its own intrinsic reward (a run's `bonus` key can add one to any recipe).
+    pub bonus: BonusKind,
 }
 
+use BonusKind as B;
 use CriticKind as C;
 use ExtensionKind as X;
 
 /// Every algorithm, one row each.
 #[rustfmt::skip]
 pub const RECIPES: &[Recipe] = &[
-    Recipe { name: "ippo",           critic: C::LocalObs,    extension: X::Observation },
-    Recipe { name: "mappo",          critic: C::GlobalState, extension: X::Observation },
-    Recipe { name: "eva-gen",        critic: C::Latent,      extension: X::EvaGen(EVA) },
-    Recipe { name: "eva-gen-wo-bf",  critic: C::Latent,      extension: X::EvaGen(EvaKinds { sampling: SamplingKind::Uniform, ..EVA }) },
-    Recipe { name: "eva-gen-wo-cib", critic: C::Latent,      extension: X::EvaGen(EvaKinds { messages: CibKind::Deterministic, ..EVA }) },
-    Recipe { name: "eva-gen-wo-rsr", critic: C::Latent,      extension: X::EvaGen(EvaKinds { rectify: RectifyKind::None, ..EVA }) },
+    Recipe { name: "ippo",           critic: C::LocalObs,    bonus: B::None, extension: X::Observation },
+    Recipe { name: "mappo",          critic: C::GlobalState, bonus: B::None, extension: X::Observation },
+    Recipe { name: "mace",           critic: C::LocalObs,    bonus: B::Mace, extension: X::Observation },
+    Recipe { name: "eva-gen",        critic: C::Latent,      bonus: B::None, extension: X::EvaGen(EVA) },
+    Recipe { name: "eva-gen-wo-bf",  critic: C::Latent,      bonus: B::None, extension: X::EvaGen(EvaKinds { sampling: SamplingKind::Uniform, ..EVA }) },
+    Recipe { name: "eva-gen-wo-cib", critic: C::Latent,      bonus: B::None, extension: X::EvaGen(EvaKinds { messages: CibKind::Deterministic, ..EVA }) },
+    Recipe { name: "eva-gen-wo-rsr", critic: C::Latent,      bonus: B::None, extension: X::EvaGen(EvaKinds { rectify: RectifyKind::None, ..EVA }) },
 ];
 
 impl Recipe {
@@ -122,6 +126,12 @@ impl Recipe {
     /// MAPPO: PPO with parameter sharing and a global-state critic.
     pub fn mappo() -> Recipe {
         RECIPES[1]
+    }
+
+    /// MACE: independent PPO (no parameter sharing with `configs/mace.toml`) with MACE's
+    /// novelty-sharing and hindsight bonus.
+    pub fn mace() -> Recipe {
+        RECIPES[2]
     }
 
     /// EVA-Gen's components, for the EVA-Gen recipes.
@@ -151,6 +161,8 @@ mod tests {
         assert_eq!(Recipe::ippo().name, "ippo");
         assert_eq!(Recipe::mappo().critic, CriticKind::GlobalState);
         assert_eq!(Recipe::by_name("mappo").unwrap(), Recipe::mappo());
+        assert_eq!((Recipe::mace().name, Recipe::mace().bonus), ("mace", BonusKind::Mace));
+        assert_eq!(Recipe::mace().critic, Recipe::ippo().critic);
         let full = Recipe::by_name("eva-gen").unwrap().eva().unwrap();
         for (name, differs) in [("eva-gen-wo-bf", 0), ("eva-gen-wo-cib", 1), ("eva-gen-wo-rsr", 2)] {
             let a = Recipe::by_name(name).unwrap().eva().unwrap();

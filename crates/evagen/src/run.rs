@@ -1,7 +1,7 @@
 //! The experiment runner: run directories, CSV logs, the evaluation and checkpoint schedule,
 //! interruption and resumption.
 //!
-//! A run directory `runs/<task>/<preset>/<algo>/seed<k>/` holds `config.toml` (resolved),
+//! A run directory `runs/<task>/<preset>/<label>/seed<k>/` ([`run_dir`]) holds `config.toml` (resolved),
 //! `meta.json` (commit, crate version, command, machine, start/end, resumptions),
 //! `train.csv` (one row per iteration; identical for identical seeds), `perf.csv` (wall-clock
 //! throughput per iteration, which is not reproducible and so kept apart), `eval.csv`,
@@ -85,7 +85,7 @@ pub struct EvalPoint {
 pub struct Summary {
     /// Environment name.
     pub env: String,
-    /// Algorithm name.
+    /// Algorithm name, with any added bonus ([`Config::label`]).
     pub algo: String,
     /// Run seed.
     pub seed: u64,
@@ -118,13 +118,14 @@ pub struct RunOutcome {
     pub summary: Summary,
 }
 
-/// `out/<task>/<preset>/<algo>/seed<k>`.
+/// `out/<task>/<preset>/<label>/seed<k>`, the label being the algorithm with any added bonus
+/// ([`Config::label`], e.g. `mappo+mace`).
 pub fn run_dir(out: &Path, config: &Config) -> PathBuf {
     let mut dir = out.to_path_buf();
     for part in config.env.split('/') {
         dir.push(part);
     }
-    dir.join(&config.algo).join(format!("seed{}", config.seed))
+    dir.join(config.label()).join(format!("seed{}", config.seed))
 }
 
 fn unix_now() -> f64 {
@@ -204,8 +205,14 @@ fn train_header(metrics: &[&str]) -> Vec<String> {
             .map(String::from),
     );
     h.extend(EVA_COLUMNS.map(String::from));
+    h.extend(BONUS_COLUMNS.map(String::from));
     h
 }
+
+/// The bonus's per-step reward means (empty for runs without one): the env's reward and the
+/// two intrinsic terms, per agent and step, and the distinct keys counted so far.
+const BONUS_COLUMNS: [&str; 4] =
+    ["reward/extrinsic", "reward/novelty", "reward/hindsight", "bonus/keys_seen"];
 
 /// EVA-Gen's per-iteration means (empty for other algorithms).
 const EVA_COLUMNS: [&str; 8] = [
@@ -235,6 +242,8 @@ fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
     let eva =
         s.eva.map(|e| [e.g, e.w, e.rho, e.sigma, e.kl, e.diffusion_loss, e.belief_error, e.belief_error_top]);
     row.extend((0..EVA_COLUMNS.len()).map(|k| opt(eva.map(|e| e[k]))));
+    let bonus = s.bonus.map(|b| [b.extrinsic, b.novelty, b.hindsight, b.keys_seen]);
+    row.extend((0..BONUS_COLUMNS.len()).map(|k| opt(bonus.map(|b| b[k]))));
     row
 }
 
@@ -468,7 +477,7 @@ fn drive(
     let wall_s = start.elapsed().as_secs_f64();
     let summary = Summary {
         env: config.env.clone(),
-        algo: config.algo.clone(),
+        algo: config.label(),
         seed: config.seed,
         status,
         env_steps: trainer.env_steps(),
@@ -572,7 +581,7 @@ pub fn bench(config: Config, iterations: usize) -> Result<BenchReport, Error> {
     let per_thread = matmul_gflops();
     Ok(BenchReport {
         env: config.env.clone(),
-        algo: config.algo.clone(),
+        algo: config.label(),
         n_envs: config.n_envs,
         rollout_len: config.rollout_len,
         hidden: config.network.hidden,

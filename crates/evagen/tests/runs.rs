@@ -11,6 +11,11 @@ use evagen::{Config, Error, EvalPolicy, Trainer};
 
 /// A tiny Pass/CRB run: 100 env steps per iteration, 6 iterations, checkpoints at 300 and 600.
 fn config(seed: u64) -> Config {
+    config_with(seed, &[])
+}
+
+/// [`config`] with `extra` overrides.
+fn config_with(seed: u64, extra: &[&str]) -> Config {
     let sets: Vec<String> = [
         "env=pass/CRB",
         "algo=mappo",
@@ -23,10 +28,21 @@ fn config(seed: u64) -> Config {
         "ppo.epochs=2",
     ]
     .iter()
+    .chain(extra)
     .map(|s| s.to_string())
     .chain([format!("seed={seed}")])
     .collect();
     Config::resolve(None, &sets).unwrap()
+}
+
+/// Deletes the last checkpoint and the summary of a finished run (a kill after the 300-step
+/// checkpoint), resumes it, and returns its logs.
+fn kill_and_resume(dir: &Path) -> (String, String) {
+    std::fs::remove_file(dir.join("checkpoints").join("step000000000600.ckpt")).unwrap();
+    std::fs::remove_file(dir.join("summary.json")).unwrap();
+    let resumed = run::resume(dir, None, &opts(), &mut Silent).unwrap();
+    assert_eq!(resumed.summary.status, Status::Completed);
+    (read(&dir.join("train.csv")), read(&dir.join("eval.csv")))
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -73,14 +89,9 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
 
     // Kill after the 300-step checkpoint: the logs ran ahead of it, the last checkpoint and
     // the summary are missing. Resuming must rewrite exactly the uninterrupted run.
-    let ckpts = rb.dir.join("checkpoints");
-    std::fs::remove_file(ckpts.join("step000000000600.ckpt")).unwrap();
-    std::fs::remove_file(rb.dir.join("summary.json")).unwrap();
-    let resumed = run::resume(&rb.dir, None, &opts(), &mut Silent).unwrap();
-    assert_eq!(resumed.summary.status, Status::Completed);
-    for f in ["train.csv", "eval.csv"] {
-        assert_eq!(read(&ra.dir.join(f)), read(&rb.dir.join(f)), "{f} differs after resume");
-    }
+    let (train, eval) = kill_and_resume(&rb.dir);
+    assert_eq!(read(&ra.dir.join("train.csv")), train, "train.csv differs after resume");
+    assert_eq!(read(&ra.dir.join("eval.csv")), eval, "eval.csv differs after resume");
     let meta: serde_json::Value = serde_json::from_str(&read(&rb.dir.join("meta.json"))).unwrap();
     assert_eq!(meta["resumes"][0]["from_env_steps"], 300);
 
@@ -96,6 +107,28 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     for d in [a, b, c] {
         std::fs::remove_dir_all(d).unwrap();
     }
+}
+
+/// MACE's bonus on MAPPO is a labelled extension, logs its rewards, and its counts and tables
+/// travel through checkpoints: a resumed run's intrinsic rewards equal the uninterrupted run's.
+#[test]
+fn a_run_with_the_mace_bonus_is_labelled_logs_its_rewards_and_resumes_exactly() {
+    let dir = scratch("mace");
+    let c = config_with(0, &["bonus=mace", "network.gru=true", "network.chunk_len=5"]);
+    assert_eq!(c.label(), "mappo+mace");
+    let r = run::train(c, &dir, &opts(), &mut Silent).unwrap();
+    assert!(r.dir.ends_with("pass/CRB/mappo+mace/seed0"), "{}", r.dir.display());
+    assert_eq!(r.summary.algo, "mappo+mace");
+    let train = read(&r.dir.join("train.csv"));
+    let header: Vec<&str> = train.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "reward/novelty").unwrap();
+    for row in train.lines().skip(1) {
+        let novelty: f32 = row.split(',').nth(col).unwrap().parse().unwrap();
+        assert!(novelty > 0.0, "novelty reward {novelty} in {row}");
+    }
+    let (resumed, _) = kill_and_resume(&r.dir);
+    assert_eq!(train, resumed, "train.csv differs after resume");
+    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]

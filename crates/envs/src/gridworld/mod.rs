@@ -18,7 +18,7 @@ use std::sync::Arc;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
-use crate::env::{EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
+use crate::env::{CountKey, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
 use crate::registry::EnvError;
 use crate::seeding::EnvRng;
 
@@ -460,6 +460,15 @@ impl MultiAgentEnv for GridWorld {
             }
         });
         StepOutcome { reward: target + coin, terminated, truncated, metrics }
+    }
+
+    /// The true cell (MACE counts the env's own positions, whatever the drift σ does to the
+    /// observation) and the door flags the agent observes.
+    fn count_keys(&self, out: &mut [CountKey]) -> bool {
+        for (key, &(x, y)) in out.iter_mut().zip(&self.pos) {
+            *key = CountKey { cell: (x * GRID + y) as u32, flags: self.doors_open };
+        }
+        true
     }
 
     fn scripted_actions(&mut self, _rng: &mut EnvRng, actions: &mut [usize]) {

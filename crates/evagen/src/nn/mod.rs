@@ -70,6 +70,9 @@ pub struct NetConfig {
     pub chunk_len: usize,
     /// One actor for all agents (with a one-hot agent id) instead of one per agent.
     pub shared_actor: bool,
+    /// One plain critic for all agents (its input carries the agent id) instead of one per
+    /// agent (MACE's independent critics). EVA-Gen's latent critic is always shared.
+    pub shared_critic: bool,
 }
 
 impl Default for NetConfig {
@@ -84,6 +87,7 @@ impl Default for NetConfig {
             gru: false,
             chunk_len: 10,
             shared_actor: true,
+            shared_critic: true,
         }
     }
 }

@@ -282,13 +282,13 @@ mod tests {
         let r = rollout(dims, &mut rng);
         let device = burn::tensor::Device::flex().autodiff();
         let mut init = Init::new(&mut rng, &device);
-        let groups = if c.shared_actor { 1 } else { 2 };
-        let actor = Net::new(&mut init, groups, 4, 3, 0.01, &c);
+        let groups = |shared: bool| if shared { 1 } else { 2 };
+        let actor = Net::new(&mut init, groups(c.shared_actor), 4, 3, 0.01, &c);
         let critic: Vec<Net> = if chain {
             let head = NetConfig { input_norm: false, layers: 1, ..c.clone() };
             vec![Net::new(&mut init, 1, 5, 3, 1.0, &c), Net::new(&mut init, 1, 3, 1, 1.0, &head)]
         } else {
-            vec![Net::new(&mut init, 1, 5, 1, 1.0, &c)]
+            vec![Net::new(&mut init, groups(c.shared_critic), 5, 1, 1.0, &c)]
         };
         let values: Vec<f32> = (0..dims.samples()).map(|k| (k % 5) as f32 * 0.3 - 0.6).collect();
         let targets: Vec<f32> = (0..dims.samples()).map(|k| (k % 9) as f32 * 2.0 - 8.0).collect();
@@ -357,6 +357,22 @@ mod tests {
         // Two sequences of 2 agents × 4 steps per pass: three passes in one piece.
         matches_autodiff(c.clone(), false, 1, 16);
         matches_autodiff(c, false, 3, ROWS_PER_PASS);
+    }
+
+    #[test]
+    fn mace_networks_gradient_equals_autodiff() {
+        // MACE's: per-agent tanh actor and critic, no MLP or input norms, GRU.
+        let c = NetConfig {
+            hidden: 8,
+            gru: true,
+            activation: Activation::Tanh,
+            layer_norm: false,
+            input_norm: false,
+            shared_actor: false,
+            shared_critic: false,
+            ..NetConfig::default()
+        };
+        matches_autodiff(c, false, 2, ROWS_PER_PASS);
     }
 
     #[test]

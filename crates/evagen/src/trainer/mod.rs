@@ -22,6 +22,7 @@ use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::tensor::Device;
 use rand::SeedableRng;
 
+use crate::bonus::{BonusKind, Mace};
 use crate::components::CriticInput;
 use crate::config::Config;
 use crate::device::device;
@@ -52,6 +53,7 @@ const ENV_STREAM: u64 = 3;
 const EVAL_STREAM: u64 = 4;
 const EVA_STREAM: u64 = 5;
 const EVAL_ACTION_STREAM: u64 = 6;
+const BONUS_STREAM: u64 = 7;
 
 /// Caps the global rayon pool the CPU backend computes on (first call wins).
 fn cap_threads(threads: usize) {
@@ -70,6 +72,9 @@ pub struct Trainer {
     critic_input: Box<dyn CriticInput>,
     /// What the recipe adds to PPO (its hooks run at every step, rollout and optimizer step).
     ext: Box<dyn Extension>,
+    /// MACE's intrinsic reward, if the run has it (it sees every step and adds to the rewards
+    /// before GAE).
+    bonus: Option<Mace>,
     factory: EnvFactory,
     spec: EnvSpec,
     metric_names: &'static [&'static str],
@@ -161,6 +166,18 @@ impl Trainer {
             hidden,
         };
         let venv = Self::make_venv(&config, &factory, env_steps)?;
+        let bonus = match config.bonus()? {
+            BonusKind::None => None,
+            BonusKind::Mace => Some(Mace::new(
+                &config.mace,
+                &spec,
+                config.n_envs,
+                config.rollout_len,
+                config.ppo.gamma as f32,
+                venv.count_keys().is_some(),
+                derive_seed(config.seed, BONUS_STREAM),
+            )?),
+        };
         let state_len = config.n_envs * spec.n_agents * hidden;
         Ok(Trainer {
             value_norm: config.ppo.value_norm.then(|| ValueNorm::new(config.ppo.value_norm_beta)),
@@ -175,6 +192,7 @@ impl Trainer {
             config,
             critic_input,
             ext,
+            bonus,
             factory,
             spec,
             metric_names,
@@ -241,6 +259,9 @@ impl Trainer {
     /// Starts fresh episodes in every training env, seeded from the env-step count.
     pub fn reseed_envs(&mut self) -> Result<(), Error> {
         self.venv = Self::make_venv(&self.config, &self.factory, self.env_steps)?;
+        if let Some(bonus) = &mut self.bonus {
+            bonus.envs_reset();
+        }
         self.starts.fill(true);
         self.actor_h.fill(0.0);
         self.critic_h.fill(0.0);
@@ -254,6 +275,11 @@ impl Trainer {
         let episodes = self.collect(&mut timing);
         let t1 = Instant::now();
         timing.act_s = (t1 - t0).as_secs_f64() - timing.env_s - timing.belief_s;
+        let bonus = self.bonus.as_mut().map(|b| {
+            let r = &mut self.rollout;
+            let done: Vec<bool> = r.terminated.iter().zip(&r.truncated).map(|(a, b)| a | b).collect();
+            b.add_rewards(&r.actions, &r.log_probs, &done, &mut r.rewards)
+        });
         self.ext.before_advantages(&mut self.rollout)?;
         let p = &self.config.ppo;
         self.rollout.compute_advantages(p.gamma as f32, p.gae_lambda as f32);
@@ -285,6 +311,7 @@ impl Trainer {
             losses,
             timing,
             eva: after.eva,
+            bonus,
         })
     }
 

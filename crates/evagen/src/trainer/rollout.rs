@@ -151,6 +151,9 @@ impl Trainer {
         let recurrent = d.hidden > 0;
         let mut ended = Vec::new();
         let mut critic_final = vec![0.0; per_step * d.critic_in];
+        if let Some(bonus) = &mut self.bonus {
+            bonus.begin_rollout(&self.venv);
+        }
         for t in 0..d.steps {
             let s = t * per_step;
             let r = &mut self.rollout;
@@ -195,6 +198,9 @@ impl Trainer {
             let start = Instant::now();
             let finished: Vec<FinishedEpisode> = self.venv.step(&self.scratch.actions).to_vec();
             timing.env_s += start.elapsed().as_secs_f64();
+            if let Some(bonus) = &mut self.bonus {
+                bonus.after_step(t, &self.venv);
+            }
             ended.extend(finished.iter().map(|f| f.metrics));
             let r = &mut self.rollout;
             for e in 0..e_count {

@@ -6,6 +6,7 @@ use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
 
 use super::{EnvFactory, Trainer};
+use crate::bonus::Mace;
 use crate::checkpoint;
 use crate::config::Config;
 use crate::envs::EnvRng;
@@ -25,7 +26,7 @@ struct Header {
 
 impl Trainer {
     /// Writes a checkpoint of the learner (model, optimizer, value normaliser, RNG, counters,
-    /// and EVA-Gen's learner).
+    /// EVA-Gen's learner and MACE's counts).
     pub fn save(&self, path: &std::path::Path) -> Result<(), Error> {
         let fail = |what: &str, e: &dyn std::fmt::Display| Error::Checkpoint {
             path: path.to_path_buf(),
@@ -47,7 +48,8 @@ impl Trainer {
                 header: serde_json::to_vec(&header).map_err(|e| fail("header", &e))?,
                 model: model.to_vec(),
                 optimizer: optimizer.to_vec(),
-                eva: self.ext.state().map_err(|e| fail("extension's state", &e))?,
+                extension: self.ext.state().map_err(|e| fail("extension's state", &e))?,
+                bonus: self.bonus.as_ref().map(Mace::to_bytes),
             },
         )
     }
@@ -83,7 +85,13 @@ impl Trainer {
             .clone()
             .from_bytes(Bytes::from_bytes_vec(parts.optimizer))
             .map_err(|e| bad(format!("unreadable optimizer state: {e}")))?;
-        t.ext.restore(parts.eva.as_deref()).map_err(bad)?;
+        t.ext.restore(parts.extension.as_deref()).map_err(bad)?;
+        match (&mut t.bonus, parts.bonus) {
+            (Some(bonus), Some(bytes)) => bonus.restore(&bytes).map_err(bad)?,
+            (None, None) => {}
+            (Some(_), None) => return Err(bad("it holds no MACE bonus state".into())),
+            (None, Some(_)) => return Err(bad("it holds a bonus state this run has no bonus for".into())),
+        }
         t.refresh_fused();
         t.rng = header.rng;
         t.value_norm = header.value_norm;

@@ -2,6 +2,7 @@
 
 use serde::Serialize;
 
+use crate::bonus::BonusStats;
 use crate::envs::EpisodeMetrics;
 use crate::eva::learner::EvaStats;
 
@@ -73,7 +74,7 @@ pub struct Timing {
     pub act_s: f64,
     /// The extension's perceive hook while acting (EVA-Gen: messages and beliefs).
     pub belief_s: f64,
-    /// The extension's before-advantages hook (intrinsic rewards) and GAE.
+    /// The bonus, the extension's before-advantages hook (intrinsic rewards) and GAE.
     pub advantage_s: f64,
     /// The extension's after-advantages hook (EVA-Gen's learner: sample weights, diffusion
     /// model, messenger).
@@ -114,4 +115,6 @@ pub struct IterStats {
     pub timing: Timing,
     /// EVA-Gen's means (EVA-Gen recipes only).
     pub eva: Option<EvaStats>,
+    /// The rollout's reward means, extrinsic and intrinsic (runs with a bonus only).
+    pub bonus: Option<BonusStats>,
 }
