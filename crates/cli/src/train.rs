@@ -16,7 +16,7 @@ pub struct ConfigArgs {
     /// Environment, e.g. `pass/CRB` (see `evagen envs`).
     #[arg(long)]
     env: Option<String>,
-    /// Algorithm: ippo | mappo | eva-gen | eva-gen-wo-bf | eva-gen-wo-cib | eva-gen-wo-rsr.
+    /// Algorithm: ippo | mappo | mace | eva-gen | eva-gen-wo-bf | eva-gen-wo-cib | eva-gen-wo-rsr.
     #[arg(long)]
     algo: Option<String>,
     /// Run seed.

@@ -65,7 +65,11 @@ pub struct MaceConfig {
     pub z_max: f64,
     /// What a visit counts.
     pub keys: KeySource,
-    /// SimHash code length (when the keys are hashed).
+    /// SimHash code length (when the keys are hashed). 16 by default: on 3m/CBC
+    /// (`evagen train --env 3m/CBC --algo mappo --set bonus=mace --set mace.simhash_bits=B
+    /// --steps 64000`, seed 0, commit fffaeb2; train.csv's last row) 32 bits made 11,424 codes
+    /// for 3 agents, nearly every observation new (novelty reward 5.3 per step of at most 6),
+    /// 16 bits 1,275 (2.1 per step, falling), 8 bits 184 (0.6).
     pub simhash_bits: usize,
 }
 
@@ -83,7 +87,7 @@ impl Default for MaceConfig {
             z_bins: 30,
             z_max: 90.0,
             keys: KeySource::Auto,
-            simhash_bits: 32,
+            simhash_bits: 16,
         }
     }
 }
