@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
+use evagen::run::{auc, read_eval_curve, steps_to};
 
 /// Arguments of `evagen report`.
 #[derive(clap::Args)]
@@ -32,7 +33,7 @@ struct RunRow {
     /// Area under the greedy success curve over the run's budget, in [0, 1].
     auc: f64,
     /// First evaluated env step with SR ≥ threshold.
-    steps_to_threshold: Option<f64>,
+    steps_to_threshold: Option<u64>,
     /// SR and return of the newest checkpoint under sampled actions (with `--sampled`).
     sampled: Option<(f64, f64)>,
 }
@@ -73,7 +74,8 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
         let per_seed: Vec<String> = rows
             .iter()
             .map(|r| {
-                let steps = r.steps_to_threshold.map_or("never".to_string(), |s| format!("{:.0}k", s / 1e3));
+                let steps =
+                    r.steps_to_threshold.map_or("never".to_string(), |s| format!("{:.0}k", s as f64 / 1e3));
                 format!("s{}: {steps}", r.seed)
             })
             .collect();
@@ -129,76 +131,26 @@ fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
     let s: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("parsing {}/summary.json", dir.display()))?;
     let field = |k: &str| s.get(k).with_context(|| format!("{}/summary.json has no `{k}`", dir.display()));
-    let curve = read_eval_curve(&dir.join("eval.csv"))?;
-    let env_steps = field("env_steps")?.as_f64().unwrap_or(0.0);
-    let (final_sr, final_return) = curve.last().map_or((0.0, 0.0), |&(_, sr, er)| (sr, er));
+    let curve = read_eval_curve(dir)?;
+    let env_steps = field("env_steps")?.as_u64().unwrap_or(0);
+    let (final_sr, final_return) =
+        curve.last().map_or((0.0, 0.0), |p| (f64::from(p.success_rate), f64::from(p.mean_return)));
     Ok(RunRow {
         env: field("env")?.as_str().unwrap_or_default().to_string(),
         algo: field("algo")?.as_str().unwrap_or_default().to_string(),
         seed: field("seed")?.as_u64().unwrap_or_default(),
-        env_steps,
+        env_steps: env_steps as f64,
         final_sr,
         final_return,
         auc: auc(&curve, env_steps),
-        steps_to_threshold: curve.iter().find(|p| p.1 >= threshold).map(|p| p.0),
+        steps_to_threshold: steps_to(&curve, threshold as f32),
         sampled: None,
     })
-}
-
-/// `(env_steps, success_rate, return)` rows of an `eval.csv`.
-fn read_eval_curve(path: &Path) -> anyhow::Result<Vec<(f64, f64, f64)>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .with_context(|| format!("{} has no column `{name}`", path.display()))
-    };
-    let (steps, sr, er) = (col("env_steps")?, col("eval/success_rate")?, col("eval/return")?);
-    lines
-        .map(|line| {
-            let cells: Vec<&str> = line.split(',').collect();
-            let num = |i: usize| -> anyhow::Result<f64> {
-                cells
-                    .get(i)
-                    .and_then(|c| c.parse().ok())
-                    .with_context(|| format!("{}: bad row `{line}`", path.display()))
-            };
-            Ok((num(steps)?, num(sr)?, num(er)?))
-        })
-        .collect()
-}
-
-/// Trapezoidal area under the success curve, normalised by the budget (the last point's SR is
-/// held to the end of the budget).
-fn auc(curve: &[(f64, f64, f64)], budget: f64) -> f64 {
-    if curve.is_empty() || budget <= 0.0 {
-        return 0.0;
-    }
-    let mut area = 0.0;
-    for w in curve.windows(2) {
-        area += (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0;
-    }
-    let last = curve[curve.len() - 1];
-    area += (budget - last.0).max(0.0) * last.1;
-    (area / budget).clamp(0.0, 1.0)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn auc_of_hand_made_curves() {
-        // SR jumps from 0 to 1 between 50 and 100 of a 200 budget: area 25 + 100 → 0.625.
-        let curve = [(0.0, 0.0, 0.0), (50.0, 0.0, 0.0), (100.0, 1.0, 0.0), (200.0, 1.0, 0.0)];
-        assert!((auc(&curve, 200.0) - 0.625).abs() < 1e-12);
-        // The last point is held to the end of the budget.
-        assert!((auc(&curve[..3], 200.0) - 0.625).abs() < 1e-12);
-        assert_eq!(auc(&[], 100.0), 0.0);
-    }
 
     #[test]
     fn mean_and_sample_std() {
