@@ -1,14 +1,20 @@
 //! Learning tests that can fail: MAPPO, IPPO and EVA-Gen must solve the 2-agent corridor
-//! (tests/common) to ≥ 90% greedy success within a small budget, for 3 seeds each.
+//! (tests/common; its goal end is drawn per episode and observed, so an actor that ignores its
+//! input solves at most half) to ≥ 90% greedy success in 3 evaluations in a row within a small
+//! budget, for 3 seeds each.
 
 mod common;
 
 use evagen::{Config, Trainer};
 
 /// Env-step budget per seed.
-const BUDGET: u64 = 24_000;
+const BUDGET: u64 = 32_000;
 
-/// Env steps until greedy SR ≥ 0.9 (evaluated after every iteration) within `budget`, or `None`.
+/// Evaluations in a row that must reach the success threshold.
+const HOLD: usize = 3;
+
+/// Env steps until greedy SR ≥ 0.9 (evaluated after every iteration) held for [`HOLD`]
+/// evaluations in a row within `budget` (the last of them), or `None`.
 fn steps_to_solve(algo: &str, seed: u64, extra: &[&str], budget: u64) -> Option<u64> {
     let mut sets: Vec<String> = [
         format!("algo={algo}"),
@@ -18,14 +24,17 @@ fn steps_to_solve(algo: &str, seed: u64, extra: &[&str], budget: u64) -> Option<
         "rollout_len=20".into(),
         "ppo.epochs=4".into(),
         "ppo.lr=2e-3".into(),
+        "ppo.entropy_coef=0.05".into(),
     ]
     .into();
     sets.extend(extra.iter().map(|s| s.to_string()));
     let config = Config::resolve(None, &sets).expect("valid config");
     let mut trainer = Trainer::new(config, common::corridor(false)).expect("trainer");
+    let mut streak = 0;
     while trainer.env_steps() < budget {
         trainer.iterate().expect("finite losses");
-        if trainer.evaluate(32).expect("eval").success_rate >= 0.9 {
+        streak = if trainer.evaluate(32).expect("eval").success_rate >= 0.9 { streak + 1 } else { 0 };
+        if streak == HOLD {
             return Some(trainer.env_steps());
         }
     }
@@ -41,6 +50,11 @@ fn check_within(algo: &str, extra: &[&str], budget: u64) {
     eprintln!("{algo} {extra:?}: env steps to SR ≥ 0.9 per seed: {results:?}");
     assert!(results.iter().all(Option::is_some), "{algo} {extra:?} failed: {results:?}");
 }
+
+// Measured with these settings (env steps to the third evaluation in a row at SR ≥ 0.9, seeds
+// 0, 1, 2): MAPPO 960, 3520, 3840 (the same on burn's autodiff); IPPO 1600, 2880, 3520;
+// recurrent MAPPO 960, 1600, 2560 (the same on autodiff). At the default entropy weight 0.01
+// MAPPO seed 2 never got there within 64 k: it settled on one end of the corridor.
 
 #[test]
 fn mappo_solves_the_corridor() {
@@ -65,24 +79,23 @@ fn mappo_on_the_autodiff_path_solves_the_corridor() {
     check("mappo", &["fused=false", "network.gru=true", "network.chunk_len=10"]);
 }
 
-/// Measured (fused learner): 1280, 1280 and 960 env steps, fewer than MAPPO's 5120, 1600 and
-/// 3840: "greedy" EVA-Gen still acts on a sampled belief, so an untrained actor is already a
-/// randomised policy (greedy SR 0.44, 0, 0 before any update, measured on burn's autodiff),
-/// which un-sticks agents that a deterministic MAPPO policy leaves stuck.
+/// Measured: 15040, 15360 and 18880 env steps, 4–16× MAPPO's, with a 16-dim latent. At the
+/// default 32 dims seed 0 never held SR ≥ 0.9 within 128 k (seeds 1, 2: 29760, 22720): the actor
+/// acts on a fresh random belief concatenated with its observation, and the noise drowns the
+/// goal flag (issue "EVA-Gen that works as a method", cause 1).
 #[test]
 fn eva_gen_solves_the_corridor() {
-    check("eva-gen", &[]);
+    check("eva-gen", &["eva.latent_dim=16", "eva.aux_batch=128"]);
 }
 
-/// The actor sees only [ẑ_i, id]. The corridor's optimal policy is "always right", so this
-/// checks that a belief-only actor learns, not that the belief is informative (that is
-/// `tests/eva.rs`, the falling belief error). Twice the budget: measured 2880, 5440 and 2560
-/// env steps with the fused learner (5760, 5760 and 23680 on burn's autodiff before it).
+/// The actor sees only [ẑ_i, id]: it can only find the goal side through a belief informative
+/// enough to carry the observed goal flag. Measured 20480, 93760 and 17600 env steps, hence
+/// four times the budget.
 #[test]
 fn eva_gen_solves_the_corridor_from_its_belief_alone() {
     check_within(
         "eva-gen",
         &["eva.latent_dim=16", "eva.aux_batch=128", "eva.actor_input=belief"],
-        2 * BUDGET,
+        4 * BUDGET,
     );
 }

@@ -3,20 +3,24 @@
 use evagen::envs::{EnvRng, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
 use evagen::trainer::EnvFactory;
 
-/// Corridor: 2 agents start at cell 0 of a corridor of `LEN` cells; actions 0 = left
-/// (unavailable at cell 0), 1 = right (unavailable at the end), 2 = stay. The team gets +1 and
-/// the episode terminates when both agents stand on the last cell; it is truncated after
-/// `LIMIT` steps. An agent observes the one-hot of its own cell; the state is both one-hots
-/// and the time.
+/// Corridor: 2 agents start in the middle cell of a corridor of `LEN` cells; each episode's
+/// goal is one end of it, drawn from the episode seed. Actions 0 = left (unavailable at cell 0),
+/// 1 = right (unavailable at the end), 2 = stay. The team gets +1 and the episode terminates
+/// when both agents stand on the goal; it is truncated after `LIMIT` steps. An agent observes
+/// the one-hot of its own cell and which end is the goal (1 = right), so a policy that ignores
+/// its input solves at most half the episodes; the state is both one-hots, the goal side and
+/// the time.
 pub struct Corridor {
     spec: EnvSpec,
     pos: [usize; 2],
+    goal: usize,
     time: usize,
     /// Pay a NaN reward every step (to test non-finite-loss detection).
     poisoned: bool,
 }
 
-const LEN: usize = 6;
+const LEN: usize = 7;
+const START: usize = LEN / 2;
 const LIMIT: usize = 16;
 
 impl Corridor {
@@ -25,12 +29,13 @@ impl Corridor {
             spec: EnvSpec {
                 name: "test/corridor".into(),
                 n_agents: 2,
-                obs_dim: LEN,
-                state_dim: 2 * LEN + 1,
+                obs_dim: LEN + 1,
+                state_dim: 2 * LEN + 2,
                 n_actions: 3,
                 episode_limit: LIMIT,
             },
-            pos: [0; 2],
+            pos: [START; 2],
+            goal: LEN - 1,
             time: 0,
             poisoned,
         }
@@ -39,12 +44,16 @@ impl Corridor {
     fn write(&self, out: Views<'_>) {
         out.obs.fill(0.0);
         out.state.fill(0.0);
+        let right = f32::from(u8::from(self.goal > 0));
         for (i, &p) in self.pos.iter().enumerate() {
-            out.obs[i * LEN + p] = 1.0;
+            let obs = &mut out.obs[i * (LEN + 1)..(i + 1) * (LEN + 1)];
+            obs[p] = 1.0;
+            obs[LEN] = right;
             out.state[i * LEN + p] = 1.0;
             out.avail[i * 3..i * 3 + 3].copy_from_slice(&[p > 0, p + 1 < LEN, true]);
         }
-        out.state[2 * LEN] = self.time as f32 / LIMIT as f32;
+        out.state[2 * LEN] = right;
+        out.state[2 * LEN + 1] = self.time as f32 / LIMIT as f32;
     }
 }
 
@@ -55,8 +64,10 @@ impl MultiAgentEnv for Corridor {
     fn metric_names(&self) -> &'static [&'static str] {
         &["steps_at_end"]
     }
-    fn reset(&mut self, _seed: u64, out: Views<'_>) {
-        self.pos = [0; 2];
+    fn reset(&mut self, seed: u64, out: Views<'_>) {
+        self.pos = [START; 2];
+        // A bit of the episode seed (the vector env draws it at random).
+        self.goal = if (seed >> 23) & 1 == 1 { LEN - 1 } else { 0 };
         self.time = 0;
         self.write(out);
     }
@@ -69,7 +80,7 @@ impl MultiAgentEnv for Corridor {
             }
         }
         self.time += 1;
-        let success = self.pos.iter().all(|&p| p == LEN - 1);
+        let success = self.pos.iter().all(|&p| p == self.goal);
         let truncated = !success && self.time >= LIMIT;
         self.write(out);
         let reward = if self.poisoned {
@@ -94,7 +105,7 @@ impl MultiAgentEnv for Corridor {
         }
     }
     fn scripted_actions(&mut self, _rng: &mut EnvRng, actions: &mut [usize]) {
-        actions.fill(1);
+        actions.fill(usize::from(self.goal > 0));
     }
     fn render(&self) -> image::RgbImage {
         image::RgbImage::new(1, 1)
