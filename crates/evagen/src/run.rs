@@ -215,10 +215,12 @@ const BONUS_COLUMNS: [&str; 4] =
     ["reward/extrinsic", "reward/novelty", "reward/hindsight", "bonus/keys_seen"];
 
 /// EVA-Gen's per-iteration means (empty for other algorithms).
-const EVA_COLUMNS: [&str; 8] = [
+const EVA_COLUMNS: [&str; 10] = [
     "eva/g",
     "eva/w",
-    "eva/rho",
+    "eva/rho_raw",
+    "eva/rho_min",
+    "eva/rho_small",
     "eva/sigma",
     "eva/kl",
     "eva/diffusion_loss",
@@ -239,8 +241,20 @@ fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
     row.extend((0..n_metrics).map(|k| opt(t.map(|t| t.metrics[k].1))));
     let l = &s.losses;
     row.extend([l.policy, l.value, l.entropy, l.approx_kl, l.clip_frac, l.grad_norm].map(|v| v.to_string()));
-    let eva =
-        s.eva.map(|e| [e.g, e.w, e.rho, e.sigma, e.kl, e.diffusion_loss, e.belief_error, e.belief_error_top]);
+    let eva = s.eva.map(|e| {
+        [
+            e.g,
+            e.w,
+            e.rho_raw,
+            e.rho_min,
+            e.rho_small,
+            e.sigma,
+            e.kl,
+            e.diffusion_loss,
+            e.belief_error,
+            e.belief_error_top,
+        ]
+    });
     row.extend((0..EVA_COLUMNS.len()).map(|k| opt(eva.map(|e| e[k]))));
     let bonus = s.bonus.map(|b| [b.extrinsic, b.novelty, b.hindsight, b.keys_seen]);
     row.extend((0..BONUS_COLUMNS.len()).map(|k| opt(bonus.map(|b| b[k]))));

@@ -99,20 +99,23 @@ fn train_csv_logs_the_eva_means_every_iteration() {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 2, "{text}");
-    for name in [
-        "eva/g",
-        "eva/w",
-        "eva/rho",
-        "eva/sigma",
-        "eva/kl",
-        "eva/diffusion_loss",
-        "eva/belief_error",
-        "eva/belief_error_top10",
+    // Each column with the range its value must lie in.
+    for (name, lo, hi) in [
+        ("eva/g", 0.0, f32::INFINITY),
+        ("eva/w", 1e-3, 10.0),
+        ("eva/rho_raw", 0.0, 10.0),
+        ("eva/rho_min", 0.0, 1.0),
+        ("eva/rho_small", 0.0, 1.0),
+        ("eva/sigma", 0.0, f32::INFINITY),
+        ("eva/kl", 0.0, f32::INFINITY),
+        ("eva/diffusion_loss", 1e-6, f32::INFINITY),
+        ("eva/belief_error", 1e-6, f32::INFINITY),
+        ("eva/belief_error_top10", 1e-6, f32::INFINITY),
     ] {
         let k = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name} in {header:?}"));
         for row in &rows {
             let v: f32 = row[k].parse().unwrap_or_else(|e| panic!("{name} = {:?}: {e}", row[k]));
-            assert!(v.is_finite(), "{name} = {v}");
+            assert!(v >= lo && v <= hi && v.is_finite(), "{name} = {v} outside [{lo}, {hi}]");
         }
     }
 }
@@ -148,8 +151,13 @@ fn every_eva_recipe_and_cib_target_trains_with_finite_stats() {
         let mut t = Trainer::new(config(algo, extra), common::corridor(false)).unwrap();
         for _ in 0..2 {
             let e = t.iterate().unwrap().eva.expect("EVA-Gen stats");
-            let all = [e.g, e.w, e.rho, e.sigma, e.kl, e.diffusion_loss, e.belief_error, e.belief_error_top];
-            assert!(all.iter().all(|v| v.is_finite()), "{algo} {extra:?}: {e:?}");
+            let non_negative = [e.g, e.rho_raw, e.rho_min, e.sigma, e.kl, e.diffusion_loss];
+            assert!(non_negative.iter().all(|v| v.is_finite() && *v >= 0.0), "{algo} {extra:?}: {e:?}");
+            assert!(e.w > 0.0 && (0.0..=1.0).contains(&e.rho_small), "{algo} {extra:?}: {e:?}");
+            assert!(e.belief_error > 0.0 && e.belief_error_top > 0.0, "{algo} {extra:?}: {e:?}");
+            if algo == "eva-gen-wo-rsr" {
+                assert_eq!((e.rho_raw, e.rho_min, e.rho_small), (1.0, 1.0, 0.0), "{algo}: ρ ≡ 1");
+            }
         }
         assert!(t.evaluate(2).unwrap().success_rate.is_finite());
     }

@@ -17,7 +17,7 @@ use super::config::{CibTarget, EvaConfig};
 use super::denoiser::{DdimSampler, Denoiser, draw_steps_and_noise, noise_prediction_loss};
 use super::fused_acting::FusedActing;
 use super::latent::{Ema, LatentCritic};
-use super::rectification::{Rectification, belief_spread};
+use super::rectification::{Rectification, belief_spread, normalised};
 use super::vib::Vib;
 use super::weighted::{WeightedSampler, sensitivity_weights};
 use crate::checkpoint::{f32_bytes, f32s, pack, unpack};
@@ -35,8 +35,13 @@ pub struct EvaStats {
     pub g: f32,
     /// Sampling weight w(z).
     pub w: f32,
-    /// Rectification weight ρ.
-    pub rho: f32,
+    /// Mean rectification weight ρ before its normalisation to mean 1 (the scale the gate
+    /// leaves: near 0 when 1 − tanh(λσ̄) collapses).
+    pub rho_raw: f32,
+    /// Smallest normalised ρ.
+    pub rho_min: f32,
+    /// Share of samples whose normalised ρ is below 0.1 (almost out of the loss).
+    pub rho_small: f32,
     /// Belief spread σ̄ (mean over agents of tr Cov of the M samples).
     pub sigma: f32,
     /// KL(q_ψ(u|o) ‖ N(0, I)) of the messages, nats (the bit-rate proxy); 0 without the
@@ -387,7 +392,8 @@ impl EvaGen {
         );
         let g = critic.sensitivity(critic.encode(states));
         let w = self.sampling_weights(&g);
-        let rho = self.rectification_weights(&w);
+        let raw = self.rectification_weights(&w);
+        let rho = normalised(&raw);
         rollout.weights.copy_from_slice(&rho);
         let (belief_error, belief_error_top) = self.belief_errors(&g);
         self.replay.push_back(Replayed {
@@ -416,7 +422,9 @@ impl EvaGen {
         let stats = EvaStats {
             g: mean(&g),
             w: mean(&w),
-            rho: mean(&rho),
+            rho_raw: mean(&raw),
+            rho_min: rho.iter().copied().fold(f32::INFINITY, f32::min),
+            rho_small: rho.iter().filter(|&&r| r < 0.1).count() as f32 / rho.len().max(1) as f32,
             sigma: mean(&self.record.sigma),
             kl,
             diffusion_loss,
@@ -436,10 +444,11 @@ impl EvaGen {
         }
     }
 
-    /// ρ of Eq. 22 from `w` and the recorded belief spreads, or all ones without RSR.
+    /// ρ of Eq. 22 before normalisation from `w` and the recorded belief spreads, or all ones
+    /// without RSR.
     pub fn rectification_weights(&self, w: &[f32]) -> Vec<f32> {
         match self.kinds.rectify {
-            RectifyKind::RiskSensitive => self.rectification.weights(w, &self.record.sigma),
+            RectifyKind::RiskSensitive => self.rectification.raw(w, &self.record.sigma),
             RectifyKind::None => vec![1.0; w.len()],
         }
     }

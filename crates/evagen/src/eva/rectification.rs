@@ -1,6 +1,7 @@
 //! Risk-Sensitive Rectification (the paper's Eqs. 20–22; method.md §4.3):
 //! ρ_t = clip(1/w(z_t), ρ_min, ρ_max) · (1 − tanh(λ σ̄_t)), normalised to mean 1 over the batch,
-//! where σ̄_t is the mean over agents of σ_diff = tr Cov of M belief samples.
+//! where σ̄_t is the mean over agents of σ_diff = tr Cov of M belief samples. ρ falls with w
+//! (down to ρ_min) and with σ̄ (to 0 as λσ̄ grows).
 
 /// Parameters of the rectification weight.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -14,21 +15,24 @@ pub struct Rectification {
 }
 
 impl Rectification {
-    /// ρ for each sample from its sampling weight `w` and belief spread `sigma_bar`, normalised
-    /// to mean 1 (uniform if every ρ is zero).
-    pub fn weights(&self, w: &[f32], sigma_bar: &[f32]) -> Vec<f32> {
+    /// ρ for each sample from its sampling weight `w` and belief spread `sigma_bar`, before
+    /// normalisation.
+    pub fn raw(&self, w: &[f32], sigma_bar: &[f32]) -> Vec<f32> {
         assert_eq!(w.len(), sigma_bar.len(), "one belief spread per sample");
-        let rho: Vec<f32> = w
-            .iter()
+        w.iter()
             .zip(sigma_bar)
             .map(|(&w, &s)| (1.0 / w).clamp(self.rho_min, self.rho_max) * (1.0 - (self.lambda * s).tanh()))
-            .collect();
-        let mean = rho.iter().map(|&r| f64::from(r)).sum::<f64>() / rho.len().max(1) as f64;
-        if mean <= f64::MIN_POSITIVE {
-            return vec![1.0; rho.len()];
-        }
-        rho.iter().map(|&r| (f64::from(r) / mean) as f32).collect()
+            .collect()
     }
+}
+
+/// `rho` normalised to mean 1 (uniform if every ρ is zero).
+pub fn normalised(rho: &[f32]) -> Vec<f32> {
+    let mean = rho.iter().map(|&r| f64::from(r)).sum::<f64>() / rho.len().max(1) as f64;
+    if mean <= f64::MIN_POSITIVE {
+        return vec![1.0; rho.len()];
+    }
+    rho.iter().map(|&r| (f64::from(r) / mean) as f32).collect()
 }
 
 /// σ_diff = tr Cov of `m` samples of dimension `d` (`samples` is `[m × d]`), unbiased (÷ (m − 1)).
@@ -57,18 +61,19 @@ mod tests {
         let gate = 1.0 - 1.0f32.tanh(); // 0.238406
         let raw = [2.0, 10.0, 0.1, gate];
         let mean = raw.iter().sum::<f32>() / 4.0;
-        let got = R.weights(&w, &s);
+        let got = normalised(&R.raw(&w, &s));
         for (g, r) in got.iter().zip(raw) {
             assert!((g - r / mean).abs() < 1e-5, "{got:?}");
         }
         assert!((got.iter().sum::<f32>() / 4.0 - 1.0).abs() < 1e-6, "mean 1");
+        assert_eq!(R.raw(&w, &s), raw.to_vec());
     }
 
     #[test]
     fn uniform_weights_and_no_spread_give_ones() {
-        assert_eq!(R.weights(&[1.0; 5], &[0.0; 5]), vec![1.0; 5]);
+        assert_eq!(normalised(&R.raw(&[1.0; 5], &[0.0; 5])), vec![1.0; 5]);
         // A large spread everywhere gates every sample equally: still mean 1, uniform.
-        let got = R.weights(&[1.0; 3], &[2.0; 3]);
+        let got = normalised(&R.raw(&[1.0; 3], &[2.0; 3]));
         assert!(got.iter().all(|&r| (r - 1.0).abs() < 1e-6));
     }
 

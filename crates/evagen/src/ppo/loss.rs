@@ -128,16 +128,17 @@ mod tests {
             Tensor::<2>::from_data(TensorData::new(vec![0.0, 3f32.ln(), 0.0, 3f32.ln()], [2, 2]), &d);
         let mask = Tensor::<2, Bool>::from_data(TensorData::new(vec![false; 4], [2, 2]), &d);
         let lp = 0.75f32.ln();
-        let x = LossInput {
-            log_probs: masked_log_probs(logits, mask),
+        let input = |weights: &[f32]| LossInput {
+            log_probs: masked_log_probs(logits.clone(), mask.clone()),
             actions: Tensor::from_data(TensorData::new(vec![1i64, 1], [2, 1]), &d),
             old_log_probs: t1(&[lp - 1.5f32.ln(), lp - 0.5f32.ln()], &d),
             advantages: t1(&[1.0, 2.0], &d),
-            weights: t1(&[1.0, 1.0], &d),
+            weights: t1(weights, &d),
             values: t1(&[1.0, 0.0], &d),
             old_values: t1(&[0.0, 0.0], &d),
             targets: t1(&[3.0, -1.0], &d),
         };
+        let x = input(&[1.0, 1.0]);
         let c = LossCoefs {
             clip: 0.2,
             value_clip: Some(0.2),
@@ -160,6 +161,12 @@ mod tests {
         // approx_kl = mean(old − new) = mean(−ln 1.5, −ln 0.5).
         let kl = 0.5 * (-(1.5f32.ln()) - 0.5f32.ln());
         assert!((scalar(terms.approx_kl) - kl).abs() < 1e-5);
+        // Weights 3 and 0.5 scale each sample's surrogate and value term, not the entropy:
+        // policy −(3·1.2 + 0.5·1.0)/2 = −2.05, value (3·3.92 + 0.5·0.5)/2 = 6.005.
+        let terms = ppo_loss(input(&[3.0, 0.5]), &c);
+        assert!((scalar(terms.policy) + 2.05).abs() < 1e-5);
+        assert!((scalar(terms.value) - 6.005).abs() < 1e-5);
+        assert!((scalar(terms.entropy) - h).abs() < 1e-5);
     }
 
     #[test]

@@ -274,6 +274,56 @@ mod tests {
         }
     }
 
+    /// A sample of weight 0 (EVA-Gen's ρ = 0) moves nothing through the surrogate or the value
+    /// loss: its advantage, behaviour log-probability and target change neither the gradients
+    /// nor those sums; only the entropy term still acts on its logits.
+    #[test]
+    fn a_zero_weight_sample_has_no_surrogate_or_value_gradient() {
+        let c = LossCoefs {
+            clip: 0.2,
+            value_clip: Some(0.2),
+            value_loss: ValueLoss::Huber,
+            huber_delta: 5.0,
+            value_coef: 0.7,
+            entropy_coef: 0.05,
+        };
+        let run = |adv: f32, old_lp: f32, target: f32| {
+            let (logits, unavailable) = ([0.3, -0.2, 1.0, 0.5, 0.0, -1.0], [false; 6]);
+            let weights = [1.0, 0.0];
+            let samples = PolicySamples {
+                logits: &logits,
+                unavailable: &unavailable,
+                actions: &[2, 0],
+                old_log_probs: &[-1.0, old_lp],
+                advantages: &[0.5, adv],
+                weights: &weights,
+            };
+            let (mut dl, mut dv, mut sums) = (vec![0.0; 6], vec![0.0; 2], LossSums::default());
+            policy_grad(&samples, &c, 0.5, &mut dl, &mut sums);
+            let values = ValueSamples {
+                values: &[1.0, 2.0],
+                old_values: &[1.1, 2.1],
+                targets: &[3.0, target],
+                weights: &weights,
+            };
+            value_grad(&values, &c, 0.5, &mut dv, &mut sums);
+            (dl, dv, sums.policy, sums.value)
+        };
+        let (dl, dv, policy, value) = run(2.0, -0.5, 9.0);
+        assert_eq!(dv[1], 0.0);
+        assert_eq!(run(-3.0, -2.0, -4.0), (dl.clone(), dv, policy, value));
+        // The entropy term alone: the row's gradient is the entropy weight's.
+        let p: Vec<f32> = {
+            let z: f32 = [0.5f32, 0.0, -1.0].iter().map(|l| l.exp()).sum();
+            [0.5f32, 0.0, -1.0].iter().map(|l| l.exp() / z).collect()
+        };
+        let h: f32 = -p.iter().map(|q| q * q.ln()).sum::<f32>();
+        for j in 0..3 {
+            let want = 0.05 * 0.5 * p[j] * (p[j].ln() + h);
+            assert!((dl[3 + j] - want).abs() < 1e-6, "{} vs {want}", dl[3 + j]);
+        }
+    }
+
     #[test]
     fn huber_with_value_clipping_matches_burn() {
         matches_burn(ValueLoss::Huber, Some(0.2));
