@@ -18,7 +18,7 @@ fn metric(m: &EpisodeMetrics, name: &str) -> f32 {
 
 #[test]
 fn dimensions_equal_smacs() {
-    // specs.md §2.3–2.5: (obs, state, actions, limit) of oxwhirl SMAC with its defaults.
+    // docs/specs.md §2.3–2.5: (obs, state, actions, limit) of oxwhirl SMAC with its defaults.
     let smac = [("2m_vs_1z", 16, 26, 7, 150), ("3m", 30, 48, 9, 60), ("8m", 80, 168, 14, 120)];
     for (map, obs, state, actions, limit) in smac {
         for preset in ["CBC", "OCC-L", "NOI-L", "DPD", "dense"] {

@@ -91,7 +91,7 @@ fn secretroom_and_multiroom_layouts_match_mace() {
     }
     assert_eq!(Layout::new(Task::SecretRoom).starts, vec![(4, 4), (3, 3)]);
     assert_eq!(Layout::new(Task::MultiRoom).starts, vec![(3, 3), (5, 3), (3, 5)]);
-    // MultiRoom door rules (specs.md §1.4): door0←s0, door1←s3, door2←s1, door3←s2, door4←s2.
+    // MultiRoom door rules (docs/specs.md §1.4): door0←s0, door1←s3, door2←s1, door3←s2, door4←s2.
     let rules: Vec<u8> = Layout::new(Task::MultiRoom).doors.iter().map(|d| d.opened_by).collect();
     assert_eq!(rules, vec![1, 8, 2, 4, 4]);
     let rules: Vec<u8> = Layout::new(Task::SecretRoom).doors.iter().map(|d| d.opened_by).collect();

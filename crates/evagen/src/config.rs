@@ -37,7 +37,7 @@ impl EvalPolicy {
     }
 }
 
-/// PPO hyperparameters (defaults: MAPPO, specs.md §4.1).
+/// PPO hyperparameters (defaults: MAPPO, docs/specs.md §4.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {

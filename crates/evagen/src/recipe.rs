@@ -3,7 +3,7 @@
 //!
 //! [`RECIPES`] is the single table of every algorithm. Later algorithms (CMiMC, ExplabOff) add
 //! a variant to [`ExtensionKind`], its [`crate::extension::Extension`], and a row here. EVA-Gen's extension names its three switchable components ([`EvaKinds`], run by
-//! [`crate::eva::learner::EvaGen`]); each ablation swaps exactly one of them (method.md,
+//! [`crate::eva::learner::EvaGen`]); each ablation swaps exactly one of them (docs/method.md,
 //! "Ablations").
 
 use crate::bonus::BonusKind;
@@ -35,7 +35,7 @@ pub enum SamplingKind {
 pub enum CibKind {
     /// Gaussian VIB messages, −log p(y|u) + β KL (Eqs. 16–19).
     Bottleneck,
-    /// w/o CIB (method.md "Ablations"): the encoder's mean with the same bits, no sampling
+    /// w/o CIB (docs/method.md "Ablations"): the encoder's mean with the same bits, no sampling
     /// noise, no KL and no value target; trained end to end by the diffusion loss through the
     /// condition it feeds (straight-through quantisation).
     Deterministic,

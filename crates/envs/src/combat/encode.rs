@@ -2,7 +2,7 @@
 //!
 //! Layouts follow oxwhirl SMAC's `get_obs_agent`, `get_state` and `get_avail_agent_actions`
 //! with its defaults (`obs_all_health`, no last action or pathing grid in observations,
-//! `state_last_action`), specs.md §2.3–2.5:
+//! `state_last_action`), docs/specs.md §2.3–2.5:
 //! - actions: 0 no-op (legal only when dead), 1 stop, 2–5 move N/S/E/W by 2, 6 + j attack
 //!   enemy slot j (legal iff it is alive and within the shoot range 6);
 //! - observation: `[move (4) | enemies × (attackable, dist, dx, dy, health, (shield)) |

@@ -1,6 +1,6 @@
 //! The three SMAC scenarios: teams, spawns, the enemies' attack point, terrain and step limits.
 //!
-//! Facts read from SMAC's `.SC2Map` files and `smac_maps.py` (specs.md §2.1): every map is
+//! Facts read from SMAC's `.SC2Map` files and `smac_maps.py` (docs/specs.md §2.1): every map is
 //! 32 × 32; 3m/8m put team 1 at (9, 16) and team 2 at (23, 16), and the enemies attack-move to
 //! (9, 16); 2m_vs_1z puts its marines at (13, 12) and (19, 12), the zealot at (16, 19), and the
 //! zealot attack-moves to a random point between the marines. The pathable areas are SMAClite's

@@ -1,6 +1,6 @@
 //! SMAC-style combat: 2m_vs_1z, 3m and 8m without StarCraft II, with the paper's stressors.
 //!
-//! Like SMAClite and JaxMARL's SMAX, the battles are simulated here (specs.md §2): a continuous
+//! Like SMAClite and JaxMARL's SMAX, the battles are simulated here (docs/specs.md §2): a continuous
 //! 32 × 32 map with the maps' pathable areas ([`Terrain`]), SMAC's unit statistics
 //! ([`UnitKind::stats`]), [`STEP_MUL`] = 8 ticks of [`TICK`] = 1/16 s per agent step, SMAC's
 //! scripted enemy (attack-move), and SMAC's agent interface: action ids and masks,
@@ -57,7 +57,7 @@ pub enum RewardMode {
         win: f32,
     },
     /// SMAC's default: `|damage + 10 · kills|` plus 200 on a win, scaled by 20 / max_reward
-    /// (`reward_only_positive`, `reward_scale`; specs.md §2.7), so a perfect episode sums to 20.
+    /// (`reward_only_positive`, `reward_scale`; docs/specs.md §2.7), so a perfect episode sums to 20.
     Dense,
 }
 

@@ -2,7 +2,7 @@
 //!
 //! Stats are SMAClite's "faster"-speed values (`smaclite/env/units/unit_type.py`,
 //! `smaclite_units/{marine,zealot}.json`), which agree with SC2's (Liquipedia, `UnitData.xml`
-//! of SMAC's maps) once converted from "normal" game speed: specs.md §2.2.
+//! of SMAC's maps) once converted from "normal" game speed: docs/specs.md §2.2.
 
 /// Game ticks per second (SMAClite `unit.py` `TICKS_PER_SECOND = 16`; SMAX `time_per_step = 1/16`).
 pub const TICKS_PER_SECOND: u16 = 16;
@@ -153,7 +153,7 @@ mod tests {
 
     #[test]
     fn speed_per_step_is_below_move_amount() {
-        // specs.md §2.8: a move order (2 units away) keeps a unit walking for the whole step.
+        // docs/specs.md §2.8: a move order (2 units away) keeps a unit walking for the whole step.
         let per_step = MARINE.speed * TICK * STEP_MUL as f32;
         assert!((per_step - 1.575).abs() < 1e-6 && per_step < 2.0);
     }

@@ -6,7 +6,7 @@
 //!    target is within weapon reach (`unit_command.py`);
 //! 3. units move, sliding along unpathable cells;
 //! 4. overlapping units are pushed apart (SMAX's simple simultaneous rule replaces SMAClite's
-//!    ORCA solver: specs.md §2.12);
+//!    ORCA solver: docs/specs.md §2.12);
 //! 5. in a freshly shuffled order (SMAClite shuffles too), every fighting unit counts its
 //!    weapon and shield timers down and fires if its target is in reach and its weapon is ready;
 //!    the weapon's cooldown then restarts with SMAX's random jitter (optional; SMAX bases it on

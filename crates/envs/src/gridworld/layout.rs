@@ -1,4 +1,4 @@
-//! The fixed maps of MACE's GridWorld tasks (specs.md §1.2–1.4; MACE `room.py`,
+//! The fixed maps of MACE's GridWorld tasks (docs/specs.md §1.2–1.4; MACE `room.py`,
 //! `secret_rooms.py` with `grid_size = 30`).
 //!
 //! A cell is `(x, y)`: `x` is the row (0 = top) and `y` the column, as in MACE.
@@ -113,7 +113,7 @@ impl Layout {
                     ];
                     (doors, switches, vec![(4, 4), (3, 3)], dummy_sites)
                 } else {
-                    // Map 33: the three vertical doors plus two horizontal ones (specs.md §1.4).
+                    // Map 33: the three vertical doors plus two horizontal ones (docs/specs.md §1.4).
                     let doors = vec![
                         Door { cells: vertical(4..=6), opened_by: S0 },
                         Door { cells: vertical(14..=16), opened_by: S3 },

@@ -1,6 +1,6 @@
 //! MACE GridWorld (Pass, SecretRoom, MultiRoom) with the EVA-Gen paper's stressors.
 //!
-//! Rules follow MACE exactly (specs.md §1.1): 4 actions, agents move in index order against the
+//! Rules follow MACE exactly (docs/specs.md §1.1): 4 actions, agents move in index order against the
 //! doors of the previous step and may share cells; then switches and doors are recomputed from
 //! the new positions; +100 team reward and termination when every agent is in the target area;
 //! truncation at 300 steps. The stressors of the paper's Table 1 are env options

@@ -1,7 +1,7 @@
 //! A privileged scripted solver for every task under the `hold` regime (so also `latch` and
 //! `open`): agents take turns holding switches so that every door on the way is open.
 //!
-//! Plans (specs.md §1.2–1.4):
+//! Plans (docs/specs.md §1.2–1.4):
 //! - Pass: agent 0 holds the left switch until agent 1 holds the right one, then crosses.
 //! - SecretRoom: agent 0 holds the main switch s0 until agent 1 holds s1 in room 1, then enters.
 //! - MultiRoom: A holds s0 (door0) until B holds s1 in room 1 (door2); C enters room 3 and holds

@@ -1,5 +1,5 @@
 //! The communication channel of the Collaborative Information Bottleneck (the paper's
-//! Eqs. 16–17; method.md §4.2): messages quantised to `msg_bits` bits per dimension under a
+//! Eqs. 16–17; docs/method.md §4.2): messages quantised to `msg_bits` bits per dimension under a
 //! per-step bit budget B, lost with probability p per (sender, receiver) pair, optionally
 //! corrupted by Gaussian noise, and aggregated into each agent's context
 //! c_i = [mean of the messages received from N(i) ∪ {i}, fraction received].

@@ -1,4 +1,4 @@
-//! The `[eva]` table of a config: every EVA-Gen hyperparameter, with method.md's defaults.
+//! The `[eva]` table of a config: every EVA-Gen hyperparameter, with docs/method.md's defaults.
 
 use serde::{Deserialize, Serialize};
 
@@ -25,7 +25,7 @@ pub enum CibTarget {
 /// What the actor sees besides its one-hot id.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ActorInput {
-    /// [ẑ_i, o_i, id] (method.md's default).
+    /// [ẑ_i, o_i, id] (docs/method.md's default).
     #[serde(rename = "belief+obs")]
     BeliefObs,
     /// [ẑ_i, id]: the paper's literal π(a|ẑ_i).
@@ -33,7 +33,7 @@ pub enum ActorInput {
     Belief,
 }
 
-/// EVA-Gen hyperparameters (method.md §4.1–4.3 and their decisions).
+/// EVA-Gen hyperparameters (docs/method.md §4.1–4.3 and their decisions).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EvaConfig {

@@ -46,7 +46,7 @@ pub struct DiffusionConfig {
 }
 
 impl Default for DiffusionConfig {
-    /// K = 100, K' = 5 (method.md), a 32-wide step embedding, two ReLU layers of 128 without
+    /// K = 100, K' = 5 (docs/method.md), a 32-wide step embedding, two ReLU layers of 128 without
     /// LayerNorm (a LayerNorm over [z_k, emb(k), o, c] would mix the noise scale with the rest).
     fn default() -> Self {
         DiffusionConfig {

@@ -1,4 +1,4 @@
-//! The latent state and the centralised critic (method.md, Eq. 3 and its decision): a state
+//! The latent state and the centralised critic (docs/method.md, Eq. 3 and its decision): a state
 //! encoder φ(s) → z ∈ R^d whose output feeds the critic head V_ω(z), both trained by the value
 //! loss, and an exponential moving average (EMA) copy of φ whose slowly moving output is the
 //! diffusion model's target, so the belief target does not chase a moving encoder.
@@ -28,7 +28,7 @@ pub struct LatentConfig {
 }
 
 impl Default for LatentConfig {
-    /// d = 32, τ = 0.005 (method.md), a one-layer head, the default network shape.
+    /// d = 32, τ = 0.005 (docs/method.md), a one-layer head, the default network shape.
     fn default() -> Self {
         LatentConfig { dim: 32, ema_tau: 0.005, head_layers: 1, net: NetConfig::default() }
     }

@@ -1,4 +1,4 @@
-//! The building blocks of EVA-Gen (method.md; the paper's Eqs. 11–23).
+//! The building blocks of EVA-Gen (docs/method.md; the paper's Eqs. 11–23).
 //!
 //! Framework-free: the diffusion schedule and DDIM coefficients ([`schedule`]), value-weighted
 //! sampling ([`weighted`]), the message channel ([`channel`]) and risk-sensitive rectification

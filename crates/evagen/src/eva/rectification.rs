@@ -1,4 +1,4 @@
-//! Risk-Sensitive Rectification (the paper's Eqs. 20–22; method.md §4.3):
+//! Risk-Sensitive Rectification (the paper's Eqs. 20–22; docs/method.md §4.3):
 //! ρ_t = clip(1/w(z_t), ρ_min, ρ_max) · (1 − tanh(λ σ̄_t)), normalised to mean 1 over the batch,
 //! where σ̄_t is the mean over agents of σ_diff = tr Cov of M belief samples. ρ falls with w
 //! (down to ρ_min) and with σ̄ (to 0 as λσ̄ grows).

@@ -1,5 +1,5 @@
 //! The cosine noise schedule of the Backward Flow diffusion model and its DDIM sampler
-//! coefficients (method.md §4.1: K = 100 training steps, K' DDIM steps at execution).
+//! coefficients (docs/method.md §4.1: K = 100 training steps, K' DDIM steps at execution).
 //!
 //! Cosine schedule (Nichol & Dhariwal 2021, "Improved Denoising Diffusion Probabilistic
 //! Models", Eq. 17): ᾱ(k) = f(k)/f(0), f(k) = cos²(((k/K) + s)/(1 + s) · π/2), s = 0.008,

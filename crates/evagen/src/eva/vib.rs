@@ -34,7 +34,7 @@ pub struct VibConfig {
 }
 
 impl Default for VibConfig {
-    /// 8-dimensional messages, β = 1e-3, s = 1 (method.md), the default network shape.
+    /// 8-dimensional messages, β = 1e-3, s = 1 (docs/method.md), the default network shape.
     fn default() -> Self {
         VibConfig { msg_dim: 8, beta: 1e-3, decoder_std: 1.0, net: NetConfig::default() }
     }

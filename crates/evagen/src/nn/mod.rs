@@ -76,7 +76,7 @@ pub struct NetConfig {
 }
 
 impl Default for NetConfig {
-    /// MAPPO's SMAC networks (specs.md §4.1) without the GRU.
+    /// MAPPO's SMAC networks (docs/specs.md §4.1) without the GRU.
     fn default() -> Self {
         NetConfig {
             hidden: 64,
