@@ -51,8 +51,9 @@ fn focus_fire_wins_3m_and_8m_random_rarely_does() {
     let random_3m = win_rate(ThreeMarines, Player::Random, 200);
     let random_8m = win_rate(EightMarines, Player::Random, 100);
     assert!(focus_3m >= 0.8, "{focus_3m}");
-    // The built-in enemy reacts every tick, the agents every 8: 8m is a closer fight.
-    assert!(focus_8m >= 0.5, "{focus_8m}");
+    // The built-in enemy reacts every tick, the agents every 8: 8m is a closer fight (measured
+    // 0.885 over these 200 episodes).
+    assert!(focus_8m >= 0.8, "{focus_8m}");
     assert!(random_3m <= 0.05 && random_8m <= 0.05, "{random_3m} {random_8m}");
 }
 

@@ -201,6 +201,21 @@ fn sigma_zero_gives_exact_coordinates() {
     }
 }
 
+/// E[e] and E[e²] of e = clip(t + N(0, σ²), 0, 1) − t, by the midpoint rule over ±8σ.
+fn clipped_error_moments(t: f64, sigma: f64) -> (f64, f64) {
+    let n = 4000;
+    let h = 16.0 * sigma / n as f64;
+    let (mut m1, mut m2) = (0.0, 0.0);
+    for k in 0..n {
+        let x = -8.0 * sigma + (k as f64 + 0.5) * h;
+        let density = (-0.5 * (x / sigma).powi(2)).exp() / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+        let e = (t + x).clamp(0.0, 1.0) - t;
+        m1 += e * density * h;
+        m2 += e * e * density * h;
+    }
+    (m1, m2)
+}
+
 #[test]
 fn drift_has_the_configured_std_and_stays_clipped() {
     assert_eq!(GridConfig::preset(Task::Pass, "PFS").unwrap().sigma, 0.3);
@@ -217,6 +232,9 @@ fn drift_has_the_configured_std_and_stays_clipped() {
         let mut rng = env_rng(2, 2);
         let mut actions = vec![0; 2];
         let (mut sum, mut sum_sq, mut count) = (0.0f64, 0.0f64, 0usize);
+        let (mut want_sum, mut want_sum_sq) = (0.0f64, 0.0f64);
+        let moments: Vec<(f64, f64)> =
+            (0..=GRID).map(|c| clipped_error_moments(c as f64 / GRID as f64, f64::from(sigma))).collect();
         for _ in 0..20_000 {
             random_legal_actions(&d.avail.clone(), 4, &mut rng, &mut actions);
             d.step(&actions);
@@ -224,22 +242,35 @@ fn drift_has_the_configured_std_and_stays_clipped() {
                 for k in 0..2 {
                     let (seen, truth) = (d.agent_obs(i)[k], d.state[2 * i + k]);
                     assert!((0.0..=1.0).contains(&seen), "observations are clipped to [0, 1]");
-                    // Only coordinates far enough from the borders that clipping is negligible.
-                    if (truth - 0.5).abs() <= 0.5 - 4.0 * sigma {
+                    // σ = 0.05: coordinates far from the borders (clipping negligible); σ = 0.3:
+                    // every coordinate, against the clipped normal's moments.
+                    if sigma > 0.1 || (truth - 0.5).abs() <= 0.5 - 4.0 * sigma {
                         let e = f64::from(seen - truth);
+                        let (m1, m2) = moments[(truth * GRID as f32).round() as usize];
                         sum += e;
                         sum_sq += e * e;
+                        want_sum += m1;
+                        want_sum_sq += m2;
                         count += 1;
                     }
                 }
             }
         }
+        let mean = sum / count as f64;
+        let (want_mean, want_sq) = (want_sum / count as f64, want_sum_sq / count as f64);
+        let (std, want_std) =
+            ((sum_sq / count as f64 - mean * mean).sqrt(), (want_sq - want_mean * want_mean).sqrt());
+        assert!(count > 10_000, "{count} samples");
+        assert!((std - want_std).abs() < 0.03 * want_std, "σ = {sigma}: std {std} vs {want_std}");
+        assert!(
+            (mean - want_mean).abs() < 0.05 * f64::from(sigma),
+            "σ = {sigma}: mean {mean} vs {want_mean}"
+        );
         if sigma < 0.1 {
-            let mean = sum / count as f64;
-            let std = (sum_sq / count as f64 - mean * mean).sqrt();
-            assert!(count > 10_000, "{count} samples");
-            assert!((std - f64::from(sigma)).abs() < 0.03 * f64::from(sigma), "std {std} vs sigma {sigma}");
-            assert!(mean.abs() < 0.05 * f64::from(sigma), "mean {mean}");
+            assert!(
+                (want_std - f64::from(sigma)).abs() < 1e-3,
+                "far from the borders clipping is negligible"
+            );
         }
     }
 }
@@ -256,6 +287,7 @@ fn coins_pay_once_and_disappear() {
         random_legal_actions(&d.avail.clone(), 4, &mut rng, &mut actions);
         let out = d.step(&actions);
         let taken = ((before - coins_left(&d)) * 50.0).round();
+        assert!(taken >= 0.0, "coins never come back within an episode");
         assert!((out.reward - 0.1 * taken).abs() < 1e-5, "reward {} for {taken} coins", out.reward);
         collected_total += taken;
         if let Some(m) = out.metrics {
@@ -263,7 +295,7 @@ fn coins_pay_once_and_disappear() {
         }
     }
     assert!(collected_total > 0.0, "a 300-step random walk from the start collects some coins");
-    // Coins never come back: a second sweep over the same cells pays nothing more than what is left.
+    // Coins stay low-value: a config whose coins could reach the success reward is refused.
     let config = GridConfig::preset(Task::Pass, "VMD").unwrap();
     assert_eq!(config.coins, 50);
     let too_many = GridConfig { coins: 1000, ..config };

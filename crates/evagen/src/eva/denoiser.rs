@@ -410,7 +410,7 @@ mod tests {
             let out = values(sampler.sample(&o, z_k, cond).unwrap());
             assert_eq!(*o.calls.borrow(), vec![rows; k_prime], "K' calls of B rows");
             for (g, w) in out.iter().zip(&z0) {
-                assert!((g - w).abs() < 2e-2, "K'={k_prime}: {g} vs {w}");
+                assert!((g - w).abs() < 1e-3, "K'={k_prime}: {g} vs {w}");
             }
         }
     }
