@@ -5,10 +5,43 @@ use burn::tensor::Tensor;
 use rand::seq::SliceRandom;
 
 use super::{LossStats, Trainer};
+use crate::envs::EnvRng;
 use crate::error::Error;
 use crate::eva::weighted::WeightedSampler;
 use crate::ppo::loss::LossCoefs;
-use crate::ppo::{MiniBatch, clip_global_norm};
+use crate::ppo::{Dims, MiniBatch, clip_global_norm};
+
+/// The update's units — `(chunk, env)` sequences of `len` steps — and their order in each
+/// epoch: a fresh shuffle, or, with per-sample sampling weights, as many draws with
+/// replacement ∝ the weight of each unit's first sample.
+struct UnitOrder {
+    units: Vec<(usize, usize)>,
+    sampler: Option<WeightedSampler>,
+}
+
+impl UnitOrder {
+    fn new(d: Dims, len: usize, sampling: Option<&[f32]>) -> Self {
+        let units: Vec<(usize, usize)> =
+            (0..d.steps / len).flat_map(|c| (0..d.envs).map(move |e| (c, e))).collect();
+        let sampler = sampling.map(|w| {
+            let first = |&(c, e): &(usize, usize)| w[(c * len * d.envs + e) * d.agents];
+            WeightedSampler::new(&units.iter().map(first).collect::<Vec<_>>())
+        });
+        UnitOrder { units, sampler }
+    }
+
+    fn epoch(&mut self, rng: &mut EnvRng) -> Vec<(usize, usize)> {
+        match &self.sampler {
+            Some(sampler) => {
+                sampler.sample_n(self.units.len(), rng).into_iter().map(|k| self.units[k]).collect()
+            }
+            None => {
+                self.units.shuffle(rng);
+                self.units.clone()
+            }
+        }
+    }
+}
 
 impl Trainer {
     /// The coefficients of the PPO objective.
@@ -77,27 +110,13 @@ impl Trainer {
         }
         let d = self.rollout.dims;
         let len = if d.hidden > 0 { self.config.network.chunk_len } else { 1 };
-        let mut units: Vec<(usize, usize)> =
-            (0..d.steps / len).flat_map(|c| (0..d.envs).map(move |e| (c, e))).collect();
-        let per_batch = units.len().div_ceil(p.minibatches);
-        let drawn = sampling.map(|w| {
-            let unit_w: Vec<f32> = units.iter().map(|&(c, e)| w[self.rollout.index(c * len, e, 0)]).collect();
-            WeightedSampler::new(&unit_w)
-        });
+        let mut order = UnitOrder::new(d, len, sampling);
+        let per_batch = order.units.len().div_ceil(p.minibatches);
         let coefs = self.coefs();
         let mut sum = [0.0f64; 6];
         let mut count = 0;
         for _ in 0..p.epochs {
-            let order: Vec<(usize, usize)> = match &drawn {
-                Some(sampler) => {
-                    sampler.sample_n(units.len(), &mut self.rng).into_iter().map(|k| units[k]).collect()
-                }
-                None => {
-                    units.shuffle(&mut self.rng);
-                    units.clone()
-                }
-            };
-            for chunk in order.chunks(per_batch) {
+            for chunk in order.epoch(&mut self.rng).chunks(per_batch) {
                 let max_norm = p.max_grad_norm as f32;
                 let (scalars, grads, grad_norm) = match &mut self.fused {
                     Some(f) => {
@@ -155,5 +174,64 @@ impl Trainer {
             clip_frac: mean(4),
             grad_norm: mean(5),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+
+    const DIMS: Dims =
+        Dims { steps: 8, envs: 3, agents: 2, actor_in: 1, critic_in: 1, actions: 2, hidden: 4 };
+
+    #[test]
+    fn without_weights_each_epoch_is_a_permutation_of_the_units() {
+        let mut order = UnitOrder::new(DIMS, 2, None);
+        let mut rng = EnvRng::seed_from_u64(1);
+        let (a, b) = (order.epoch(&mut rng), order.epoch(&mut rng));
+        assert_ne!(a, b, "a fresh shuffle each epoch");
+        for mut epoch in [a, b] {
+            epoch.sort_unstable();
+            let all: Vec<(usize, usize)> = (0..4).flat_map(|c| (0..3).map(move |e| (c, e))).collect();
+            assert_eq!(epoch, all);
+        }
+    }
+
+    /// Units are drawn ∝ the weight of their first sample (χ² over 12 units, 11 degrees of
+    /// freedom: 31.3 is the 0.1% critical value); the other samples' weights do not matter.
+    #[test]
+    fn with_weights_units_are_drawn_in_proportion_to_their_first_samples_weight() {
+        let len = 2;
+        let mut w = vec![100.0f32; DIMS.samples()];
+        let mut expected = vec![0.0f64; 12];
+        for c in 0..4 {
+            for e in 0..3 {
+                let unit = c * 3 + e;
+                w[(c * len * DIMS.envs + e) * DIMS.agents] = (unit + 1) as f32;
+                expected[unit] = (unit + 1) as f64;
+            }
+        }
+        let total: f64 = expected.iter().sum();
+        let mut order = UnitOrder::new(DIMS, len, Some(&w));
+        let mut rng = EnvRng::seed_from_u64(2);
+        let mut counts = vec![0usize; 12];
+        let epochs = 2000;
+        for _ in 0..epochs {
+            for (c, e) in order.epoch(&mut rng) {
+                counts[c * 3 + e] += 1;
+            }
+        }
+        let n = (epochs * 12) as f64;
+        let chi2: f64 = counts
+            .iter()
+            .zip(&expected)
+            .map(|(&o, &p)| {
+                let want = n * p / total;
+                (o as f64 - want).powi(2) / want
+            })
+            .sum();
+        assert!(chi2 < 31.3, "χ² = {chi2}: {counts:?}");
     }
 }
