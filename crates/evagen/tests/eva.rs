@@ -33,10 +33,7 @@ fn rho_is_one_without_rsr_and_varies_with_it() {
         let mut t = Trainer::new(config(algo, &[]), common::corridor(false)).unwrap();
         let stats = t.iterate().unwrap();
         let eva = stats.eva.expect("EVA-Gen stats");
-        assert!(
-            eva.g.is_finite() && eva.diffusion_loss.is_finite() && eva.belief_error.is_finite(),
-            "{eva:?}"
-        );
+        assert!(eva.g >= 0.0 && eva.diffusion_loss > 0.0 && eva.belief_error > 0.0, "{eva:?}");
         t.sample_weights().to_vec()
     };
     let full = weights("eva-gen");

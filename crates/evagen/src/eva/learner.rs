@@ -636,9 +636,11 @@ mod tests {
         for (r, row) in out.chunks_exact(9).enumerate() {
             assert_eq!(&row[4..7], &obs[r * 3..r * 3 + 3]);
             assert_eq!(row[7 + r % 2], 1.0);
-            assert!(row[..4].iter().all(|v| v.is_finite()));
+            // The belief is the recorded one of this sample (records start at row 4), and a
+            // sampled one: not the zero start.
+            assert_eq!(&row[..4], &l.record.belief[(4 + r) * 4..(5 + r) * 4]);
+            assert!(row[..4].iter().any(|&v| v != 0.0), "{row:?}");
         }
-        assert_eq!(&l.record.belief[16..20], &out[..4]);
         assert!(l.record.sigma[4..].iter().all(|&s| s > 0.0), "{:?}", l.record.sigma);
         assert_eq!(l.record.sigma[..4], [0.0; 4]);
     }
