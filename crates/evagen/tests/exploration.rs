@@ -2,7 +2,9 @@
 //! greedily within a budget at which `ippo`, the same learner without the bonus, never sees a
 //! success.
 
-use evagen::envs::{CountKey, EnvRng, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
+mod common;
+
+use evagen::envs::{CountKey, EnvRng, EnvSpec, MultiAgentEnv, StepOutcome, Views};
 use evagen::trainer::EnvFactory;
 use evagen::{Config, Trainer};
 
@@ -100,18 +102,7 @@ impl MultiAgentEnv for HoldDoor {
         let success = self.pos.iter().any(|&(_, c)| c == COLS - 1);
         let truncated = !success && self.time >= LIMIT;
         self.write(out);
-        let reward = if success { 100.0 } else { 0.0 };
-        StepOutcome {
-            reward,
-            terminated: success,
-            truncated,
-            metrics: (success || truncated).then_some(EpisodeMetrics {
-                success,
-                episode_return: reward,
-                length: self.time as u32,
-                extra: [0.0; EpisodeMetrics::MAX_EXTRA],
-            }),
-        }
+        common::outcome(if success { 100.0 } else { 0.0 }, success, truncated, success, self.time)
     }
     fn count_keys(&self, out: &mut [CountKey]) -> bool {
         for (key, &(r, c)) in out.iter_mut().zip(&self.pos) {

@@ -5,7 +5,7 @@
 
 mod common;
 
-use evagen::{Config, Trainer};
+use evagen::Trainer;
 
 /// Env-step budget per seed.
 const BUDGET: u64 = 32_000;
@@ -16,19 +16,8 @@ const HOLD: usize = 3;
 /// Env steps until greedy SR ≥ 0.9 (evaluated after every iteration) held for [`HOLD`]
 /// evaluations in a row within `budget` (the last of them), or `None`.
 fn steps_to_solve(algo: &str, seed: u64, extra: &[&str], budget: u64) -> Option<u64> {
-    let mut sets: Vec<String> = [
-        format!("algo={algo}"),
-        format!("seed={seed}"),
-        format!("steps={budget}"),
-        "n_envs=16".into(),
-        "rollout_len=20".into(),
-        "ppo.epochs=4".into(),
-        "ppo.lr=2e-3".into(),
-        "ppo.entropy_coef=0.05".into(),
-    ]
-    .into();
-    sets.extend(extra.iter().map(|s| s.to_string()));
-    let config = Config::resolve(None, &sets).expect("valid config");
+    let extra: Vec<&str> = ["ppo.entropy_coef=0.05"].into_iter().chain(extra.iter().copied()).collect();
+    let config = common::small_config(algo, seed, budget, &extra);
     let mut trainer = Trainer::new(config, common::corridor(false)).expect("trainer");
     let mut streak = 0;
     while trainer.env_steps() < budget {

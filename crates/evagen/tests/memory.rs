@@ -1,8 +1,10 @@
 //! Memory: a recurrent policy solves a task that needs it and a feed-forward one cannot.
 
-use evagen::envs::{EnvRng, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
+mod common;
+
+use evagen::Trainer;
+use evagen::envs::{EnvRng, EnvSpec, MultiAgentEnv, StepOutcome, Views};
 use evagen::trainer::EnvFactory;
-use evagen::{Config, Trainer};
 
 /// Steps between the cue and the decision.
 const DELAY: usize = 4;
@@ -67,18 +69,7 @@ impl MultiAgentEnv for Cue {
         let right = if decided { actions.iter().zip(&self.cues).filter(|(a, c)| a == c).count() } else { 0 };
         self.time += 1;
         self.write(out);
-        let reward = 0.5 * right as f32;
-        StepOutcome {
-            reward,
-            terminated: decided,
-            truncated: false,
-            metrics: decided.then_some(EpisodeMetrics {
-                success: right == 2,
-                episode_return: reward,
-                length: self.time as u32,
-                extra: [0.0; EpisodeMetrics::MAX_EXTRA],
-            }),
-        }
+        common::outcome(0.5 * right as f32, decided, false, right == 2, self.time)
     }
     fn scripted_actions(&mut self, _rng: &mut EnvRng, actions: &mut [usize]) {
         actions.copy_from_slice(&self.cues);
@@ -95,18 +86,7 @@ fn cue() -> EnvFactory {
 /// Greedy success rates (64 episodes) after each of the last `last` iterations of a
 /// `budget`-step MAPPO run.
 fn final_success(extra: &[&str], seed: u64, budget: u64, last: usize) -> Vec<f32> {
-    let mut sets: Vec<String> = [
-        "algo=mappo".to_string(),
-        format!("seed={seed}"),
-        format!("steps={budget}"),
-        "n_envs=16".into(),
-        "rollout_len=20".into(),
-        "ppo.epochs=4".into(),
-        "ppo.lr=2e-3".into(),
-    ]
-    .into();
-    sets.extend(extra.iter().map(|s| s.to_string()));
-    let config = Config::resolve(None, &sets).expect("valid config");
+    let config = common::small_config("mappo", seed, budget, extra);
     let mut trainer = Trainer::new(config, cue()).expect("trainer");
     let iterations = budget / (16 * 20);
     let mut rates = Vec::new();

@@ -1,7 +1,39 @@
-//! A tiny cooperative task for fast learning tests.
+//! A tiny cooperative task for fast learning tests, and helpers of the test envs and runs.
+// Each test binary uses a part of these.
+#![allow(dead_code)]
 
+use evagen::Config;
 use evagen::envs::{EnvRng, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
 use evagen::trainer::EnvFactory;
+
+/// A test env's step outcome, with the episode's metrics on the step that ends it.
+pub fn outcome(reward: f32, terminated: bool, truncated: bool, success: bool, length: usize) -> StepOutcome {
+    let ends = terminated || truncated;
+    let metrics = EpisodeMetrics {
+        success,
+        episode_return: reward,
+        length: length as u32,
+        extra: [0.0; EpisodeMetrics::MAX_EXTRA],
+    };
+    StepOutcome { reward, terminated, truncated, metrics: ends.then_some(metrics) }
+}
+
+/// A small training config of the learning tests: `algo`, `seed`, `budget` env steps, 16 envs
+/// × 20 steps, 4 epochs, lr 2e-3, then the `extra` overrides.
+pub fn small_config(algo: &str, seed: u64, budget: u64, extra: &[&str]) -> Config {
+    let mut sets: Vec<String> = [
+        format!("algo={algo}"),
+        format!("seed={seed}"),
+        format!("steps={budget}"),
+        "n_envs=16".into(),
+        "rollout_len=20".into(),
+        "ppo.epochs=4".into(),
+        "ppo.lr=2e-3".into(),
+    ]
+    .into();
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    Config::resolve(None, &sets).expect("valid config")
+}
 
 /// Corridor: 2 agents start in the middle cell of a corridor of `LEN` cells; each episode's
 /// goal is one end of it, drawn from the episode seed. Actions 0 = left (unavailable at cell 0),
@@ -90,19 +122,11 @@ impl MultiAgentEnv for Corridor {
         } else {
             0.0
         };
-        let mut extra = [0.0; EpisodeMetrics::MAX_EXTRA];
-        extra[0] = self.time as f32;
-        StepOutcome {
-            reward,
-            terminated: success,
-            truncated,
-            metrics: (success || truncated).then_some(EpisodeMetrics {
-                success,
-                episode_return: reward,
-                length: self.time as u32,
-                extra,
-            }),
+        let mut out = outcome(reward, success, truncated, success, self.time);
+        if let Some(m) = &mut out.metrics {
+            m.extra[0] = self.time as f32;
         }
+        out
     }
     fn scripted_actions(&mut self, _rng: &mut EnvRng, actions: &mut [usize]) {
         actions.fill(usize::from(self.goal > 0));
