@@ -6,7 +6,10 @@ mod render;
 mod report;
 mod train;
 
+use std::process::ExitCode;
+
 use clap::{Parser, Subcommand};
+use evagen::run::Status;
 
 /// Decentralised multi-agent RL under partial observation: EVA-Gen and its baselines.
 /// mimalloc keeps freed pages for reuse: with the system allocator a third of training time
@@ -47,25 +50,30 @@ enum BenchCommand {
     Train(train::BenchTrainArgs),
 }
 
-/// Runs the CLI; errors are printed with their causes (no backtrace) and exit with status 1.
-fn main() -> std::process::ExitCode {
+/// Runs the CLI; errors are printed with their causes (no backtrace) and exit with status 1; a
+/// training run stopped by Ctrl-C exits with 130, as shells expect of an interrupted command.
+fn main() -> ExitCode {
     match run(Cli::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
+            ExitCode::FAILURE
         }
     }
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let done = |r: anyhow::Result<()>| r.map(|()| ExitCode::SUCCESS);
     match cli.command {
-        Command::Envs(args) => envs::run(&args),
-        Command::Bench(BenchCommand::Env(args)) => bench::run_env(&args),
-        Command::Render(args) => render::run(&args),
-        Command::Report(args) => report::run(&args),
-        Command::Train(args) => train::run_train(&args),
-        Command::Eval(args) => train::run_eval(&args),
-        Command::Bench(BenchCommand::Train(args)) => train::run_bench_train(&args),
+        Command::Envs(args) => done(envs::run(&args)),
+        Command::Bench(BenchCommand::Env(args)) => done(bench::run_env(&args)),
+        Command::Render(args) => done(render::run(&args)),
+        Command::Report(args) => done(report::run(&args)),
+        Command::Train(args) => train::run_train(&args).map(|status| match status {
+            Status::Completed => ExitCode::SUCCESS,
+            Status::Interrupted => ExitCode::from(130),
+        }),
+        Command::Eval(args) => done(train::run_eval(&args)),
+        Command::Bench(BenchCommand::Train(args)) => done(train::run_bench_train(&args)),
     }
 }

@@ -36,6 +36,22 @@ struct RunRow {
     steps_to_threshold: Option<u64>,
     /// SR and return of the newest checkpoint under sampled actions (with `--sampled`).
     sampled: Option<(f64, f64)>,
+    /// How the run ended (`summary.json`'s `status`).
+    status: String,
+}
+
+/// `mean ± std` over seeds, or the one value alone: one seed has no spread to show.
+fn mean_pm(values: &[f64]) -> String {
+    let (mean, sd) = mean_std(values);
+    if values.len() > 1 { format!("{mean:.1} ± {sd:.1}") } else { format!("{mean:.1}") }
+}
+
+/// "completed" when every seed is, else each seed's status.
+fn statuses(rows: &[RunRow]) -> String {
+    if rows.iter().all(|r| r.status == "completed") {
+        return "completed".into();
+    }
+    rows.iter().map(|r| format!("s{}: {}", r.seed, r.status)).collect::<Vec<_>>().join(", ")
 }
 
 /// Runs `evagen report`.
@@ -61,16 +77,14 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
     let pct = |v: f64| 100.0 * v;
     let extra = if args.sampled { " sampled SR % (mean ± std) | sampled ER (mean ± std) |" } else { "" };
     println!(
-        "| env | algo | seeds | budget | final SR % (mean ± std) | final ER (mean ± std) | AUC % (mean ± std) | steps to SR ≥ {:.0}% per seed |{extra}",
+        "| env | algo | seeds | status | budget | final SR % (mean ± std) | final ER (mean ± std) | AUC % (mean ± std) | steps to SR ≥ {:.0}% per seed |{extra}",
         pct(args.threshold)
     );
-    println!("|---|---|---|---|---|---|---|---|{}", if args.sampled { "---|---|" } else { "" });
+    println!("|---|---|---|---|---|---|---|---|---|{}", if args.sampled { "---|---|" } else { "" });
     for ((env, algo), mut rows) in groups {
         rows.sort_by_key(|r| r.seed);
-        let stat = |f: &dyn Fn(&RunRow) -> f64| mean_std(&rows.iter().map(f).collect::<Vec<_>>());
-        let (sr, sr_sd) = stat(&|r| pct(r.final_sr));
-        let (er, er_sd) = stat(&|r| r.final_return);
-        let (auc, auc_sd) = stat(&|r| pct(r.auc));
+        let stat = |f: &dyn Fn(&RunRow) -> f64| mean_pm(&rows.iter().map(f).collect::<Vec<_>>());
+        let (sr, er, auc) = (stat(&|r| pct(r.final_sr)), stat(&|r| r.final_return), stat(&|r| pct(r.auc)));
         let per_seed: Vec<String> = rows
             .iter()
             .map(|r| {
@@ -81,15 +95,16 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
             .collect();
         let budget = rows.iter().map(|r| r.env_steps).fold(0.0, f64::max);
         let sampled = if args.sampled {
-            let (sr, sr_sd) = stat(&|r| pct(r.sampled.map_or(0.0, |s| s.0)));
-            let (er, er_sd) = stat(&|r| r.sampled.map_or(0.0, |s| s.1));
-            format!(" {sr:.1} ± {sr_sd:.1} | {er:.1} ± {er_sd:.1} |")
+            let sr = stat(&|r| pct(r.sampled.map_or(0.0, |s| s.0)));
+            let er = stat(&|r| r.sampled.map_or(0.0, |s| s.1));
+            format!(" {sr} | {er} |")
         } else {
             String::new()
         };
         println!(
-            "| {env} | {algo} | {} | {:.0}k | {sr:.1} ± {sr_sd:.1} | {er:.1} ± {er_sd:.1} | {auc:.1} ± {auc_sd:.1} | {} |{sampled}",
+            "| {env} | {algo} | {} | {} | {:.0}k | {sr} | {er} | {auc} | {} |{sampled}",
             rows.len(),
+            statuses(&rows),
             budget / 1e3,
             per_seed.join(", ")
         );
@@ -145,6 +160,7 @@ fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
         auc: auc(&curve, env_steps),
         steps_to_threshold: steps_to(&curve, threshold as f32),
         sampled: None,
+        status: field("status")?.as_str().unwrap_or("unknown").to_string(),
     })
 }
 
@@ -157,5 +173,6 @@ mod tests {
         let (m, s) = mean_std(&[1.0, 2.0, 3.0]);
         assert!((m - 2.0).abs() < 1e-12 && (s - 1.0).abs() < 1e-12);
         assert_eq!(mean_std(&[5.0]), (5.0, 0.0));
+        assert_eq!((mean_pm(&[5.0]), mean_pm(&[1.0, 3.0])), ("5.0".to_string(), "2.0 ± 1.4".to_string()));
     }
 }

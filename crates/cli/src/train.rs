@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use evagen::run::{self, Observer, Progress, RunOptions};
+use evagen::run::{self, Observer, Progress, RunOptions, Status};
 use evagen::{Config, EvalPolicy};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -105,8 +105,8 @@ impl Observer for Bar {
     }
 }
 
-/// Runs `evagen train`.
-pub fn run_train(args: &TrainArgs) -> Result<()> {
+/// Runs `evagen train`; returns how the run ended.
+pub fn run_train(args: &TrainArgs) -> Result<Status> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || {
@@ -133,7 +133,7 @@ pub fn run_train(args: &TrainArgs) -> Result<()> {
         s.status, s.env, s.algo, s.seed, s.env_steps, s.wall_s, s.sps
     );
     println!("run directory: {}", outcome.dir.display());
-    Ok(())
+    Ok(s.status)
 }
 
 /// Arguments of `evagen eval`.

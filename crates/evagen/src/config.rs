@@ -98,6 +98,10 @@ impl Default for PpoConfig {
     }
 }
 
+/// The most worker threads a run may ask for (each is an OS thread of the backend's pool and a
+/// piece of every fused minibatch).
+pub const MAX_THREADS: usize = 256;
+
 /// One experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -368,6 +372,9 @@ impl Config {
                 return Err(bad(key, v, "must be at least 1"));
             }
         }
+        if self.threads > MAX_THREADS {
+            return Err(bad("threads", self.threads, &format!("must be at most {MAX_THREADS}")));
+        }
         for (key, v) in
             [("eval_interval", self.eval_interval), ("checkpoint_interval", self.checkpoint_interval)]
         {
@@ -449,6 +456,10 @@ mod tests {
         assert!(m.contains("device") && m.contains("tpu"), "{m}");
         let m = msg(&["network.gru=true", "network.chunk_len=7"]);
         assert!(m.contains("network.chunk_len"), "{m}");
+        let m = msg(&["threads=100000"]);
+        assert!(m.contains("`threads`") && m.contains("256"), "{m}");
+        let m = msg(&["algo=eva-gen", "eva.msg_bits=17"]);
+        assert!(m.contains("`eva.msg_bits`") && m.contains("1..=16"), "{m}");
     }
 
     #[test]

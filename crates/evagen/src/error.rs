@@ -89,6 +89,11 @@ pub enum Error {
     /// A run directory without what is needed.
     #[error("{0} is not a run directory (no config.toml or no checkpoint)")]
     NotARun(PathBuf),
+    /// Another process is training in the run directory.
+    #[error(
+        "{0} is in use by another evagen process (its lock file `.lock` is held); wait for it or stop it"
+    )]
+    RunLocked(PathBuf),
 }
 
 fn hint(suggestion: &Option<String>) -> String {

@@ -365,6 +365,7 @@ pub fn train(
         return Err(Error::RunExists(dir));
     }
     std::fs::create_dir_all(dir.join("checkpoints")).map_err(Error::io("creating", &dir))?;
+    let lock = lock(&dir)?;
     let trainer = Trainer::new(config.clone(), registry_factory(&config.env))?;
     write_file(&dir.join("config.toml"), &config.to_toml())?;
     let dirty = git(&["status", "--porcelain"]).map(|s| !s.is_empty());
@@ -389,7 +390,18 @@ pub fn train(
         &dir.join("perf.csv"),
         &["env_steps", "perf/sps", "perf/rollout_s", "perf/update_s"].map(String::from),
     )?;
-    drive(trainer, dir, opts, observer)
+    drive(trainer, dir, opts, observer, lock)
+}
+
+/// An exclusive lock on the run directory `dir`, held while the returned file lives.
+fn lock(dir: &Path) -> Result<std::fs::File, Error> {
+    let path = dir.join(".lock");
+    let file = std::fs::File::create(&path).map_err(Error::io("creating", &path))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(Error::RunLocked(dir.to_path_buf())),
+        Err(std::fs::TryLockError::Error(e)) => Err(Error::io("locking", &path)(e)),
+    }
 }
 
 /// Continues the run in `dir` from its newest checkpoint, optionally with a new step budget.
@@ -404,8 +416,18 @@ pub fn resume(
         config.steps = steps;
         config.validate()?;
     }
+    let lock = lock(dir)?;
     let ckpt = latest_checkpoint(dir)?;
     let trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env))?;
+    let done = trainer.env_steps();
+    if config.steps <= done {
+        let reason = if steps.is_some() {
+            format!("the run has done {done} env steps already; a new budget must be larger")
+        } else {
+            format!("the run finished its {done} env steps; pass --steps N with N > {done} to extend it")
+        };
+        return Err(Error::InvalidValue { key: "steps".into(), value: config.steps.to_string(), reason });
+    }
     for log in ["train.csv", "eval.csv", "perf.csv"] {
         truncate_csv(&dir.join(log), trainer.env_steps())?;
     }
@@ -421,7 +443,7 @@ pub fn resume(
         }));
     }
     write_json(&meta_path, &meta)?;
-    drive(trainer, dir.to_path_buf(), opts, observer)
+    drive(trainer, dir.to_path_buf(), opts, observer, lock)
 }
 
 /// Evaluation of the newest checkpoint of the run in `dir`, acting by `policy` (default: the
@@ -450,11 +472,13 @@ fn crossed(before: u64, after: u64, interval: u64) -> bool {
     before / interval != after / interval
 }
 
+/// Trains to the budget, holding the run directory's `_lock` until it returns.
 fn drive(
     mut trainer: Trainer,
     dir: PathBuf,
     opts: &RunOptions,
     observer: &mut dyn Observer,
+    _lock: std::fs::File,
 ) -> Result<RunOutcome, Error> {
     let config = trainer.config().clone();
     let total = config.steps;
@@ -464,10 +488,15 @@ fn drive(
     let mut last_ckpt = latest_checkpoint(&dir).ok();
     let mut last_eval = None;
     observer.started(&dir, start_steps, total);
-    if start_steps == 0 {
+    // A fresh run (a run resumed from its step-0 checkpoint has both already).
+    if start_steps == 0 && last_ckpt.is_none() {
         let e = trainer.evaluate(config.eval_episodes)?;
         append_row(&dir.join("eval.csv"), &eval_row(0, &e))?;
         last_eval = Some(e);
+        // A run killed before its first interval still resumes (from the start, exactly).
+        let path = checkpoint_path(&dir, 0);
+        trainer.save(&path)?;
+        last_ckpt = Some(path);
     }
     let mut status = Status::Completed;
     while trainer.env_steps() < total {

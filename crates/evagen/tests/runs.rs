@@ -95,6 +95,16 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     let meta: serde_json::Value = serde_json::from_str(&read(&rb.dir.join("meta.json"))).unwrap();
     assert_eq!(meta["resumes"][0]["from_env_steps"], 300);
 
+    // Killed before its first interval: the step-0 checkpoint restarts it exactly.
+    for f in ["step000000000300.ckpt", "step000000000600.ckpt"] {
+        std::fs::remove_file(rb.dir.join("checkpoints").join(f)).unwrap();
+    }
+    std::fs::remove_file(rb.dir.join("summary.json")).unwrap();
+    run::resume(&rb.dir, None, &opts(), &mut Silent).unwrap();
+    for f in ["train.csv", "eval.csv"] {
+        assert_eq!(read(&ra.dir.join(f)), read(&rb.dir.join(f)), "{f} differs after a resume from step 0");
+    }
+
     // Evaluating the finished run reproduces its last evaluation.
     let (steps, policy, e) = run::evaluate(&ra.dir, None, None).unwrap();
     assert_eq!((steps, policy), (600, EvalPolicy::Greedy));
@@ -168,10 +178,27 @@ fn interrupt_checkpoints_and_resume_finishes_and_bad_checkpoints_are_refused() {
     assert!(err.contains("different config"), "{err}");
     std::fs::write(&cfg_path, &original).unwrap();
 
+    // A budget at or below the steps done is refused, and the config is left alone.
+    let err = run::resume(&out.dir, Some(100), &opts(), &mut Silent).unwrap_err().to_string();
+    assert!(err.contains("`steps` = 100") && err.contains("100 env steps already"), "{err}");
+    assert_eq!(read(&cfg_path), original);
+
+    // While another process holds the run directory, a resume is refused.
+    let holder = std::fs::File::open(out.dir.join(".lock")).unwrap();
+    holder.lock().unwrap();
+    let err = run::resume(&out.dir, Some(800), &opts(), &mut Silent).unwrap_err();
+    assert!(matches!(err, Error::RunLocked(_)), "{err}");
+    holder.unlock().unwrap();
+
     // Resuming finishes the budget (a longer one, here).
     let done = run::resume(&out.dir, Some(800), &opts(), &mut Silent).unwrap();
     assert_eq!(done.summary.status, Status::Completed);
     assert_eq!(done.summary.env_steps, 800);
+    // Resuming a finished run without a larger budget is an error, not a rewrite of its summary.
+    let summary = read(&out.dir.join("summary.json"));
+    let err = run::resume(&out.dir, None, &opts(), &mut Silent).unwrap_err().to_string();
+    assert!(err.contains("finished its 800 env steps") && err.contains("--steps"), "{err}");
+    assert_eq!(read(&out.dir.join("summary.json")), summary);
 
     // A corrupt checkpoint is an error, never a fresh start.
     let ckpt = run::latest_checkpoint(&out.dir).unwrap();

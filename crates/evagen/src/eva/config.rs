@@ -160,6 +160,7 @@ impl EvaConfig {
             self.rho_min,
             "must satisfy 0 < rho_min <= rho_max < inf",
         )?;
+        check((1..=16).contains(&self.msg_bits), "eva.msg_bits", self.msg_bits, "must lie in 1..=16")?;
         check(self.rho_lambda > 0.0, "eva.rho_lambda", self.rho_lambda, "must be > 0")
     }
 
