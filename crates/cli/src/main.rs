@@ -18,8 +18,11 @@ use evagen::run::Status;
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// evagen: decentralised multi-agent RL under partial observation — train, evaluate, compare and
+/// benchmark EVA-Gen, its ablations and baselines (IPPO, MAPPO, MACE) on MACE's GridWorld and
+/// SMAC-style combat. Start with `evagen envs` and `evagen train --help`.
 #[derive(Parser)]
-#[command(name = "evagen", version, about)]
+#[command(name = "evagen", version)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

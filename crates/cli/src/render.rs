@@ -27,7 +27,7 @@ pub struct RenderArgs {
     /// Episode seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Output GIF path.
+    /// Output path: `.gif` for the episode, `.png` for its first frame.
     #[arg(long, default_value = "episode.gif")]
     out: PathBuf,
     /// Milliseconds per frame.
@@ -37,6 +37,13 @@ pub struct RenderArgs {
 
 /// Runs `evagen render`.
 pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
+    let ext = args.out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("gif" | "png")) {
+        anyhow::bail!(
+            "--out {}: the file must end in .gif (the episode) or .png (its first frame)",
+            args.out.display()
+        );
+    }
     let mut env = make_env(&args.name)?;
     let spec = env.spec().clone();
     let (mut obs, mut state, mut avail) = (
@@ -59,8 +66,12 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             break m;
         }
     };
-    write_gif(&args.out, &frames, args.delay_ms)
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    if ext.as_deref() == Some("png") {
+        frames[0].save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    } else {
+        write_gif(&args.out, &frames, args.delay_ms)
+            .with_context(|| format!("writing {}", args.out.display()))?;
+    }
     println!(
         "{}: {} frames, success {}, return {:.1}, length {} -> {}",
         spec.name,

@@ -105,6 +105,17 @@ impl Observer for Bar {
     }
 }
 
+/// `arg` as a POSIX shell word: unchanged if it holds only safe characters, else in single
+/// quotes (each `'` written as `'\''`), so that `meta.json`'s command can be pasted back.
+fn shell_quoted(arg: &str) -> String {
+    let safe = |c: char| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c);
+    if !arg.is_empty() && arg.chars().all(safe) {
+        arg.to_string()
+    } else {
+        format!("'{}'", arg.replace('\'', "'\\''"))
+    }
+}
+
 /// Runs `evagen train`; returns how the run ended.
 pub fn run_train(args: &TrainArgs) -> Result<Status> {
     let stop = Arc::new(AtomicBool::new(false));
@@ -116,7 +127,8 @@ pub fn run_train(args: &TrainArgs) -> Result<Status> {
         eprintln!("\ninterrupt: writing a checkpoint after this iteration (Ctrl-C again to quit now)");
     })
     .context("installing the Ctrl-C handler")?;
-    let opts = RunOptions { command: std::env::args().collect::<Vec<_>>().join(" "), stop };
+    let command = std::env::args().map(|a| shell_quoted(&a)).collect::<Vec<_>>().join(" ");
+    let opts = RunOptions { command, stop };
     let mut bar = Bar::new(args.quiet);
     let outcome = match &args.resume {
         Some(dir) => run::resume(dir, args.config.steps, &opts, &mut bar)
@@ -163,10 +175,11 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&value)?);
     } else {
         println!(
-            "{} at {env_steps} env steps, {} {} episodes",
+            "{} at {env_steps} env steps, {} {} episode{}",
             args.run.display(),
             e.episodes,
-            policy.name()
+            policy.name(),
+            if e.episodes == 1 { "" } else { "s" }
         );
         println!("  eval/success_rate  {:.4}", e.success_rate);
         println!("  eval/return        {:.4}", e.mean_return);
@@ -237,4 +250,19 @@ pub fn run_bench_train(args: &BenchTrainArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arguments_are_quoted_only_where_a_shell_needs_it() {
+        assert_eq!(shell_quoted("--set"), "--set");
+        assert_eq!(shell_quoted("ppo.lr=1e-3"), "ppo.lr=1e-3");
+        assert_eq!(shell_quoted("algo=\"mappo\""), "'algo=\"mappo\"'");
+        assert_eq!(shell_quoted("a b"), "'a b'");
+        assert_eq!(shell_quoted("it's"), "'it'\\''s'");
+        assert_eq!(shell_quoted(""), "''");
+    }
 }

@@ -99,10 +99,17 @@ pub fn write(path: &Path, parts: &Parts) -> Result<(), Error> {
     let sum = fnv1a(&buf);
     buf.extend_from_slice(&sum.to_le_bytes());
     let tmp = temp_path(path);
-    let mut f = std::fs::File::create(&tmp).map_err(Error::io("creating", &tmp))?;
-    f.write_all(&buf).map_err(Error::io("writing", &tmp))?;
-    f.sync_all().map_err(Error::io("syncing", &tmp))?;
-    std::fs::rename(&tmp, path).map_err(Error::io("renaming into place", path))
+    let written = std::fs::File::create(&tmp).map_err(Error::io("creating", &tmp)).and_then(|mut f| {
+        f.write_all(&buf).map_err(Error::io("writing", &tmp))?;
+        f.sync_all().map_err(Error::io("syncing", &tmp))
+    });
+    // A failed write (a full disk) leaves no partial file behind.
+    let result =
+        written.and_then(|()| std::fs::rename(&tmp, path).map_err(Error::io("renaming into place", path)));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 /// The temporary name `path` is written under.

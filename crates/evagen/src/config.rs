@@ -320,6 +320,33 @@ impl Config {
         }
     }
 
+    /// The dotted keys whose values differ between `self` and `other`, as
+    /// `key: <self's value> → <other's value>`, in key order.
+    pub fn differences(&self, other: &Config) -> Vec<String> {
+        fn leaves(c: &Config) -> std::collections::BTreeMap<String, String> {
+            fn walk(t: &toml::Table, prefix: &str, out: &mut std::collections::BTreeMap<String, String>) {
+                for (k, v) in t {
+                    match v {
+                        Value::Table(t) => walk(t, &join(prefix, k), out),
+                        v => {
+                            out.insert(join(prefix, k), v.to_string());
+                        }
+                    }
+                }
+            }
+            let mut out = std::collections::BTreeMap::new();
+            if let Ok(Value::Table(t)) = Value::try_from(c) {
+                walk(&t, "", &mut out);
+            }
+            out
+        }
+        let (a, b) = (leaves(self), leaves(other));
+        a.iter()
+            .filter(|(k, v)| b.get(*k) != Some(v))
+            .map(|(k, v)| format!("{k}: {v} → {}", b.get(k).map_or("(absent)", String::as_str)))
+            .collect()
+    }
+
     /// Env steps per rollout: `n_envs × rollout_len`.
     pub fn batch_steps(&self) -> u64 {
         (self.n_envs * self.rollout_len) as u64
@@ -460,6 +487,14 @@ mod tests {
         assert!(m.contains("`threads`") && m.contains("256"), "{m}");
         let m = msg(&["algo=eva-gen", "eva.msg_bits=17"]);
         assert!(m.contains("`eva.msg_bits`") && m.contains("1..=16"), "{m}");
+    }
+
+    #[test]
+    fn differences_name_each_changed_key() {
+        let a = Config::default();
+        let b = resolve(&["ppo.lr=1e-3", "seed=7"]).unwrap();
+        assert_eq!(a.differences(&b), vec!["ppo.lr: 0.0005 → 0.001".to_string(), "seed: 0 → 7".to_string()]);
+        assert!(a.differences(&a).is_empty());
     }
 
     #[test]

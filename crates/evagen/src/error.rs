@@ -45,14 +45,16 @@ pub enum Error {
         message: String,
     },
     /// A file-system operation failed.
-    #[error("{action} {path}: {source}")]
+    // The cause is part of the message and not an error `source`, so that a chain printer
+    // (`{:#}`) does not repeat it.
+    #[error("{action} {path}: {cause}")]
     Io {
         /// What was being done.
         action: &'static str,
         /// The file.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A checkpoint that cannot be used.
     #[error("checkpoint {path}: {reason}")]
@@ -104,7 +106,7 @@ impl Error {
     /// An I/O error while `action`-ing `path`.
     pub fn io(action: &'static str, path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Error {
         let path = path.into();
-        move |source| Error::Io { action, path, source }
+        move |cause| Error::Io { action, path, cause }
     }
 }
 

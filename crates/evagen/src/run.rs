@@ -176,13 +176,16 @@ fn append_row(path: &Path, fields: &[String]) -> Result<(), Error> {
     writeln!(f, "{}", fields.join(",")).map_err(Error::io("writing", path))
 }
 
-/// Drops the rows of a CSV log past `env_steps` (its first column), keeping the header.
+/// Drops the rows of a CSV log past `env_steps` (its first column) and any partial row (fewer
+/// fields than the header: a write cut short by a kill), keeping the header.
 fn truncate_csv(path: &Path, env_steps: u64) -> Result<(), Error> {
     let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
+    let fields = text.lines().next().map_or(0, |h| h.split(',').count());
     let mut kept = String::new();
     for (k, line) in text.lines().enumerate() {
         let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
-        if k == 0 || step.is_some_and(|s| s <= env_steps) {
+        let whole = line.split(',').count() == fields;
+        if k == 0 || (whole && step.is_some_and(|s| s <= env_steps)) {
             kept.push_str(line);
             kept.push('\n');
         }
@@ -693,6 +696,18 @@ mod tests {
         assert!((auc(&curve[..3], 200) - 0.625).abs() < 1e-12);
         assert_eq!(auc(&[], 100), 0.0);
         assert_eq!((steps_to(&curve, 0.5), steps_to(&curve[..2], 0.5)), (Some(100), None));
+    }
+
+    #[test]
+    fn truncation_keeps_whole_rows_up_to_the_checkpoint() {
+        let path = std::env::temp_dir().join(format!("evagen-truncate-{}.csv", std::process::id()));
+        std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n400,7").unwrap();
+        truncate_csv(&path, 300).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n");
+        std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3").unwrap();
+        truncate_csv(&path, 300).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n", "a partial row goes");
+        std::fs::remove_file(&path).unwrap();
     }
 
     #[test]

@@ -175,7 +175,8 @@ fn interrupt_checkpoints_and_resume_finishes_and_bad_checkpoints_are_refused() {
     let original = read(&cfg_path);
     std::fs::write(&cfg_path, original.replace("lr = 0.0005", "lr = 0.001")).unwrap();
     let err = run::resume(&out.dir, None, &opts(), &mut Silent).unwrap_err().to_string();
-    assert!(err.contains("different config"), "{err}");
+    assert!(err.contains("different config") && err.contains("ppo.lr: 0.0005 → 0.001"), "{err}");
+    assert!(!err.contains("n_envs"), "only the keys that differ: {err}");
     std::fs::write(&cfg_path, &original).unwrap();
 
     // A budget at or below the steps done is refused, and the config is left alone.

@@ -67,9 +67,8 @@ impl Trainer {
         saved.eval_policy = config.eval_policy;
         if &saved != config {
             return Err(bad(format!(
-                "it was written by a run with a different config:\n--- checkpoint\n{}--- run\n{}",
-                saved.to_toml(),
-                config.to_toml()
+                "it was written by a run with a different config (checkpoint → run):\n  {}",
+                saved.differences(config).join("\n  ")
             )));
         }
         let mut t = Self::build(config.clone(), factory, header.env_steps)?;
