@@ -69,26 +69,41 @@ pub struct TrainArgs {
     quiet: bool,
 }
 
-/// An indicatif progress bar over env steps.
+/// Progress over env steps: an indicatif bar with an ETA on a terminal; when stderr is not one
+/// (a cluster job's log), a plain line at most every [`LOG_EVERY`] instead.
 struct Bar {
     bar: ProgressBar,
+    /// When the last plain line was written (`None`: the bar is drawn, or `--quiet`).
+    last_line: Option<std::time::Instant>,
 }
+
+/// Interval of the plain progress lines.
+const LOG_EVERY: std::time::Duration = std::time::Duration::from_secs(60);
 
 impl Bar {
     fn new(quiet: bool) -> Bar {
-        let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
+        use std::io::IsTerminal;
+        let terminal = std::io::stderr().is_terminal();
+        let bar = if quiet || !terminal { ProgressBar::hidden() } else { ProgressBar::new(0) };
         bar.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {human_pos}/{human_len} {msg}")
-                .expect("valid template")
-                .progress_chars("=> "),
+            ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} ETA {eta} {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
         );
-        Bar { bar }
+        let last_line = (!quiet && !terminal).then(std::time::Instant::now);
+        Bar { bar, last_line }
     }
 }
 
 impl Observer for Bar {
     fn started(&mut self, dir: &Path, env_steps: u64, total: u64) {
-        self.bar.println(format!("run directory: {}", dir.display()));
+        let line = format!("run directory: {}", dir.display());
+        match self.last_line {
+            Some(_) => eprintln!("{line}"),
+            None => self.bar.println(line),
+        }
         self.bar.set_length(total);
         self.bar.set_position(env_steps);
     }
@@ -102,6 +117,21 @@ impl Observer for Bar {
             .map_or(String::new(), |e| format!(" | eval SR {:.2} R {:.1}", e.success_rate, e.mean_return));
         self.bar.set_position(p.stats.env_steps);
         self.bar.set_message(format!("{:.0} steps/s | {train}{eval}", p.sps));
+        if let Some(last) = &mut self.last_line {
+            let done = p.stats.env_steps >= p.total_steps;
+            if last.elapsed() >= LOG_EVERY || done {
+                *last = std::time::Instant::now();
+                let left = p.total_steps.saturating_sub(p.stats.env_steps) as f64 / p.sps.max(1e-9);
+                eprintln!(
+                    "{} / {} env steps ({:.1}%), ETA {:.0} min | {:.0} steps/s | {train}{eval}",
+                    p.stats.env_steps,
+                    p.total_steps,
+                    100.0 * p.stats.env_steps as f64 / p.total_steps.max(1) as f64,
+                    left / 60.0,
+                    p.sps
+                );
+            }
+        }
     }
 }
 
