@@ -25,9 +25,10 @@ pub struct ConfigArgs {
     /// Total env steps.
     #[arg(long)]
     steps: Option<u64>,
-    /// A TOML config (defaults: configs/ppo.toml's values).
+    /// TOML configs over the defaults (configs/ppo.toml's values), applied in order: repeat it
+    /// to compose, e.g. `--config configs/ppo_gridworld.toml --config configs/eva_gen.toml`.
     #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
+    config: Vec<PathBuf>,
     /// Override any config key, e.g. `--set ppo.lr=1e-3 --set network.gru=true`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
@@ -49,7 +50,7 @@ impl ConfigArgs {
         if let Some(steps) = self.steps {
             sets.push(format!("steps={steps}"));
         }
-        Ok(Config::resolve(self.config.as_deref(), &sets)?)
+        Ok(Config::resolve(&self.config, &sets)?)
     }
 }
 

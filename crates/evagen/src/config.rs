@@ -1,10 +1,10 @@
 //! Experiment configuration: TOML with unknown keys rejected, `key=value` overrides and
 //! validation that names the offending key.
 //!
-//! Layering: [`Config::default`] (the same values as `configs/ppo.toml`) ← a config file ←
-//! `--set` overrides, each checked against the schema before deserialising.
+//! Layering: [`Config::default`] (the same values as `configs/ppo.toml`) ← config files in
+//! order ← `--set` overrides, each checked against the schema before deserialising.
 
-use std::path::Path;
+use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 use toml::Value;
@@ -126,6 +126,8 @@ pub struct Config {
     pub eval_policy: EvalPolicy,
     /// Checkpoint (and env re-seeding) every this many env steps.
     pub checkpoint_interval: u64,
+    /// Checkpoints kept in a run directory, the newest ones (0: all).
+    pub keep_checkpoints: usize,
     /// Worker threads of the tensor backend and of the fused learner (a minibatch is split
     /// into this many pieces; results depend on it).
     pub threads: usize,
@@ -160,6 +162,7 @@ impl Default for Config {
             eval_episodes: 32,
             eval_policy: EvalPolicy::Greedy,
             checkpoint_interval: 500_000,
+            keep_checkpoints: 0,
             threads: 1,
             fused: true,
             device: "flex".into(),
@@ -258,15 +261,15 @@ fn parse_override_value(text: &str) -> Value {
 }
 
 impl Config {
-    /// Resolves a config from the defaults, an optional TOML file and `key=value` overrides,
-    /// then validates it.
-    pub fn resolve(file: Option<&Path>, overrides: &[String]) -> Result<Config, Error> {
+    /// Resolves a config from the defaults, TOML files applied in order (a later file's keys
+    /// override an earlier one's) and `key=value` overrides, then validates it.
+    pub fn resolve(files: &[PathBuf], overrides: &[String]) -> Result<Config, Error> {
         let defaults = match Value::try_from(Config::default()) {
             Ok(Value::Table(t)) => t,
             _ => unreachable!("the default config serialises to a table"),
         };
         let mut table = defaults.clone();
-        if let Some(path) = file {
+        for path in files {
             let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
             let user: toml::Table = text.parse().map_err(|e: toml::de::Error| Error::Parse {
                 origin: path.display().to_string(),
@@ -447,10 +450,12 @@ impl Config {
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
     use super::*;
 
     fn resolve(sets: &[&str]) -> Result<Config, Error> {
-        Config::resolve(None, &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+        Config::resolve(&[], &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
     }
 
     #[test]
@@ -503,11 +508,16 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("c.toml");
         std::fs::write(&path, "seed = 3\n[ppo]\nepochz = 4\n").unwrap();
-        let m = Config::resolve(Some(&path), &[]).unwrap_err().to_string();
+        let m = Config::resolve(std::slice::from_ref(&path), &[]).unwrap_err().to_string();
         assert!(m.contains("`ppo.epochz`") && m.contains("`ppo.epochs`"), "{m}");
         std::fs::write(&path, "seed = 3\n[ppo]\nepochs = 4\n").unwrap();
-        let c = Config::resolve(Some(&path), &["seed=5".into()]).unwrap();
+        let c = Config::resolve(std::slice::from_ref(&path), &["seed=5".into()]).unwrap();
         assert_eq!((c.seed, c.ppo.epochs), (5, 4));
+        // Files apply in order: the second one's keys win, the first one's others stay.
+        let second = dir.join("d.toml");
+        std::fs::write(&second, "[ppo]\nepochs = 7\nlr = 1e-3\n").unwrap();
+        let c = Config::resolve(&[path.clone(), second], &[]).unwrap();
+        assert_eq!((c.seed, c.ppo.epochs, c.ppo.lr), (3, 7, 1e-3));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -521,17 +531,17 @@ mod tests {
     #[test]
     fn shipped_eva_gen_file_is_the_eva_defaults() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/eva_gen.toml");
-        let c = Config::resolve(Some(&path), &[]).unwrap();
+        let c = Config::resolve(std::slice::from_ref(&path), &[]).unwrap();
         assert_eq!(c, Config { algo: "eva-gen".into(), ..Config::default() });
     }
 
     #[test]
     fn eva_keys_are_checked_for_eva_recipes() {
-        let m = Config::resolve(None, &["algo=eva-gen".into(), "eva.ddim_steps=0".into()]).unwrap_err();
+        let m = Config::resolve(&[], &["algo=eva-gen".into(), "eva.ddim_steps=0".into()]).unwrap_err();
         assert!(m.to_string().contains("eva.ddim_steps"), "{m}");
-        let m = Config::resolve(None, &["algo=eva-gen".into(), "network.gru=true".into()]).unwrap_err();
+        let m = Config::resolve(&[], &["algo=eva-gen".into(), "network.gru=true".into()]).unwrap_err();
         assert!(m.to_string().contains("network.gru"), "{m}");
-        let m = Config::resolve(None, &["eva.bogus=1".into()]).unwrap_err();
+        let m = Config::resolve(&[], &["eva.bogus=1".into()]).unwrap_err();
         assert!(m.to_string().contains("eva.bogus"), "{m}");
     }
 }

@@ -337,8 +337,21 @@ fn checkpoint_path(dir: &Path, env_steps: u64) -> PathBuf {
     dir.join("checkpoints").join(format!("step{env_steps:012}.ckpt"))
 }
 
-/// The newest checkpoint of a run directory.
-pub fn latest_checkpoint(dir: &Path) -> Result<PathBuf, Error> {
+/// Deletes all but the newest `keep` checkpoints of a run directory (`keep = 0`: none).
+fn prune_checkpoints(dir: &Path, keep: usize) -> Result<(), Error> {
+    if keep == 0 {
+        return Ok(());
+    }
+    let mut names = checkpoints(dir)?;
+    names.truncate(names.len().saturating_sub(keep));
+    for old in names {
+        std::fs::remove_file(&old).map_err(Error::io("removing", &old))?;
+    }
+    Ok(())
+}
+
+/// The checkpoints of a run directory, oldest first.
+fn checkpoints(dir: &Path) -> Result<Vec<PathBuf>, Error> {
     let ckpts = dir.join("checkpoints");
     let mut names: Vec<PathBuf> = std::fs::read_dir(&ckpts)
         .map_err(|_| Error::NotARun(dir.to_path_buf()))?
@@ -346,7 +359,12 @@ pub fn latest_checkpoint(dir: &Path) -> Result<PathBuf, Error> {
         .filter(|p| p.extension().is_some_and(|x| x == "ckpt"))
         .collect();
     names.sort();
-    names.pop().ok_or_else(|| Error::NotARun(dir.to_path_buf()))
+    Ok(names)
+}
+
+/// The newest checkpoint of a run directory.
+pub fn latest_checkpoint(dir: &Path) -> Result<PathBuf, Error> {
+    checkpoints(dir)?.pop().ok_or_else(|| Error::NotARun(dir.to_path_buf()))
 }
 
 fn read_run_config(dir: &Path) -> Result<Config, Error> {
@@ -396,12 +414,23 @@ pub fn train(
     drive(trainer, dir, opts, observer, lock)
 }
 
-/// An exclusive lock on the run directory `dir`, held while the returned file lives.
-fn lock(dir: &Path) -> Result<std::fs::File, Error> {
+/// An exclusive lock on a run directory (its `.lock` file), released when dropped.
+struct RunLock(std::fs::File);
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        // Unlocking explicitly frees the lock even while a child process spawned meanwhile (by
+        // any thread) still holds a copy of the descriptor between its fork and exec.
+        let _ = self.0.unlock();
+    }
+}
+
+/// Locks the run directory `dir` for this process.
+fn lock(dir: &Path) -> Result<RunLock, Error> {
     let path = dir.join(".lock");
     let file = std::fs::File::create(&path).map_err(Error::io("creating", &path))?;
     match file.try_lock() {
-        Ok(()) => Ok(file),
+        Ok(()) => Ok(RunLock(file)),
         Err(std::fs::TryLockError::WouldBlock) => Err(Error::RunLocked(dir.to_path_buf())),
         Err(std::fs::TryLockError::Error(e)) => Err(Error::io("locking", &path)(e)),
     }
@@ -481,7 +510,7 @@ fn drive(
     dir: PathBuf,
     opts: &RunOptions,
     observer: &mut dyn Observer,
-    _lock: std::fs::File,
+    _lock: RunLock,
 ) -> Result<RunOutcome, Error> {
     let config = trainer.config().clone();
     let total = config.steps;
@@ -542,6 +571,7 @@ fn drive(
             let path = checkpoint_path(&dir, now);
             trainer.save(&path)?;
             last_ckpt = Some(path);
+            prune_checkpoints(&dir, config.keep_checkpoints)?;
         }
         if stop && now < total {
             status = Status::Interrupted;

@@ -13,7 +13,7 @@ fn config(algo: &str, extra: &[&str]) -> Config {
         ["ppo.epochs=1", "eva.latent_dim=8", "eva.aux_batch=32", "eva.aux_updates=2"].map(String::from),
     );
     sets.extend(extra.iter().map(|s| s.to_string()));
-    Config::resolve(None, &sets).expect("valid config")
+    Config::resolve(&[], &sets).expect("valid config")
 }
 
 #[test]
@@ -122,7 +122,7 @@ fn train_csv_logs_the_eva_means_every_iteration() {
 #[test]
 fn the_belief_error_and_the_diffusion_loss_fall_with_training() {
     let c = Config::resolve(
-        None,
+        &[],
         &["algo=eva-gen", "n_envs=16", "rollout_len=20", "ppo.epochs=4", "ppo.lr=2e-3", "steps=24000"]
             .map(String::from),
     )

@@ -145,7 +145,7 @@ fn train(algo: &str, seed: u64, budget: u64) -> (Option<u64>, usize) {
         "network.activation=tanh".into(),
     ]
     .into();
-    let config = Config::resolve(None, &sets).expect("valid config");
+    let config = Config::resolve(&[], &sets).expect("valid config");
     let mut trainer = Trainer::new(config, hold_door()).expect("trainer");
     let mut successes = 0;
     while trainer.env_steps() < budget {

@@ -16,7 +16,7 @@ fn first_update_kl(extra: &[&str]) -> (f32, f32) {
             .map(String::from)
             .to_vec();
     sets.extend(extra.iter().map(|s| s.to_string()));
-    let config = Config::resolve(None, &sets).expect("valid config");
+    let config = Config::resolve(&[], &sets).expect("valid config");
     let mut trainer = Trainer::new(config, common::corridor(false)).expect("trainer");
     // A few updates first, so that the policy is far from uniform and a wrong hidden state
     // shows in its log-probabilities.

@@ -32,7 +32,7 @@ fn config_with(seed: u64, extra: &[&str]) -> Config {
     .map(|s| s.to_string())
     .chain([format!("seed={seed}")])
     .collect();
-    Config::resolve(None, &sets).unwrap()
+    Config::resolve(&[], &sets).unwrap()
 }
 
 /// Deletes the last checkpoint and the summary of a finished run (a kill after the 300-step
@@ -141,6 +141,20 @@ fn a_run_with_the_mace_bonus_is_labelled_logs_its_rewards_and_resumes_exactly() 
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// `keep_checkpoints = 1` leaves only the newest checkpoint, and the run still resumes.
+#[test]
+fn checkpoint_retention_keeps_the_newest() {
+    let dir = scratch("keep");
+    let r = run::train(config_with(0, &["keep_checkpoints=1"]), &dir, &opts(), &mut Silent).unwrap();
+    let names: Vec<String> = std::fs::read_dir(r.dir.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    assert_eq!(names, vec!["step000000000600.ckpt".to_string()]);
+    assert_eq!(run::resume(&r.dir, Some(800), &opts(), &mut Silent).unwrap().summary.env_steps, 800);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 #[test]
 fn a_recurrent_run_split_over_two_threads_is_reproducible() {
     // The fused learner cuts every minibatch into `threads` pieces and adds their gradients
@@ -221,7 +235,7 @@ fn interrupt_checkpoints_and_resume_finishes_and_bad_checkpoints_are_refused() {
 #[test]
 fn a_nan_loss_stops_training_with_the_step_and_the_loss() {
     let config =
-        Config::resolve(None, &["n_envs=2".into(), "rollout_len=8".into(), "steps=64".into()]).unwrap();
+        Config::resolve(&[], &["n_envs=2".into(), "rollout_len=8".into(), "steps=64".into()]).unwrap();
     let mut trainer = Trainer::new(config, common::corridor(true)).unwrap();
     let err = trainer.iterate().unwrap_err();
     let msg = err.to_string();
@@ -238,13 +252,13 @@ fn sampled_evaluation_is_reproducible_and_differs_from_greedy() {
         let sets =
             ["env=pass/VMD", "n_envs=4", "rollout_len=10", "steps=40", &format!("eval_policy={policy}")]
                 .map(String::from);
-        let c = Config::resolve(None, &sets).unwrap();
+        let c = Config::resolve(&[], &sets).unwrap();
         let mut t = Trainer::new(c, evagen::trainer::registry_factory("pass/VMD")).unwrap();
         let (a, b) = (t.evaluate(8).unwrap(), t.evaluate(8).unwrap());
         assert_eq!((a.mean_length, a.mean_return), (b.mean_length, b.mean_return), "{policy}");
         a.mean_return
     };
     assert_ne!(eval("greedy"), eval("sample"));
-    let err = Config::resolve(None, &["eval_policy=argmax".into()]).unwrap_err().to_string();
+    let err = Config::resolve(&[], &["eval_policy=argmax".into()]).unwrap_err().to_string();
     assert!(err.contains("eval_policy"), "{err}");
 }

@@ -32,7 +32,7 @@ pub fn small_config(algo: &str, seed: u64, budget: u64, extra: &[&str]) -> Confi
     ]
     .into();
     sets.extend(extra.iter().map(|s| s.to_string()));
-    Config::resolve(None, &sets).expect("valid config")
+    Config::resolve(&[], &sets).expect("valid config")
 }
 
 /// Corridor: 2 agents start in the middle cell of a corridor of `LEN` cells; each episode's
