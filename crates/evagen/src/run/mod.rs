@@ -7,8 +7,6 @@
 //! throughput per iteration, which is not reproducible and so kept apart), `eval.csv`,
 //! `checkpoints/step<env_steps>.ckpt` and `summary.json`.
 
-use std::fs::OpenOptions;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,6 +14,12 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use serde::Serialize;
 use serde_json::{Value, json};
+
+mod curve;
+mod logs;
+
+pub use curve::{EvalPoint, auc, read_eval_curve, steps_to};
+use logs::{append_row, eval_header, eval_row, train_header, train_row, truncate_csv};
 
 use crate::config::{Config, EvalPolicy};
 use crate::error::Error;
@@ -67,17 +71,6 @@ pub enum Status {
     Completed,
     /// Stopped on request after writing a checkpoint.
     Interrupted,
-}
-
-/// One evaluation point.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct EvalPoint {
-    /// Env steps when it was taken.
-    pub env_steps: u64,
-    /// Greedy success rate.
-    pub success_rate: f32,
-    /// Greedy mean team return.
-    pub mean_return: f32,
 }
 
 /// `summary.json`.
@@ -168,169 +161,6 @@ fn read_json(path: &Path) -> Result<Value, Error> {
     let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
     serde_json::from_str(&text)
         .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() })
-}
-
-fn append_row(path: &Path, fields: &[String]) -> Result<(), Error> {
-    let mut f =
-        OpenOptions::new().create(true).append(true).open(path).map_err(Error::io("opening", path))?;
-    writeln!(f, "{}", fields.join(",")).map_err(Error::io("writing", path))
-}
-
-/// Drops the rows of a CSV log past `env_steps` (its first column) and any partial row (fewer
-/// fields than the header: a write cut short by a kill), keeping the header.
-fn truncate_csv(path: &Path, env_steps: u64) -> Result<(), Error> {
-    let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
-    let fields = text.lines().next().map_or(0, |h| h.split(',').count());
-    let mut kept = String::new();
-    for (k, line) in text.lines().enumerate() {
-        let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
-        let whole = line.split(',').count() == fields;
-        if k == 0 || (whole && step.is_some_and(|s| s <= env_steps)) {
-            kept.push_str(line);
-            kept.push('\n');
-        }
-    }
-    write_file(path, &kept)
-}
-
-fn opt(x: Option<f32>) -> String {
-    x.map_or(String::new(), |v| v.to_string())
-}
-
-fn train_header(metrics: &[&str]) -> Vec<String> {
-    let mut h: Vec<String> =
-        ["env_steps", "iteration", "train/episodes", "train/success_rate", "train/return", "train/length"]
-            .map(String::from)
-            .to_vec();
-    h.extend(metrics.iter().map(|m| format!("train/{m}")));
-    h.extend(
-        ["loss/policy", "loss/value", "loss/entropy", "loss/approx_kl", "loss/clip_frac", "loss/grad_norm"]
-            .map(String::from),
-    );
-    h.extend(EVA_COLUMNS.map(String::from));
-    h.extend(BONUS_COLUMNS.map(String::from));
-    h
-}
-
-/// The bonus's per-step reward means (empty for runs without one): the env's reward and the
-/// two intrinsic terms, per agent and step, and the distinct keys counted so far.
-const BONUS_COLUMNS: [&str; 4] =
-    ["reward/extrinsic", "reward/novelty", "reward/hindsight", "bonus/keys_seen"];
-
-/// EVA-Gen's per-iteration means (empty for other algorithms).
-const EVA_COLUMNS: [&str; 10] = [
-    "eva/g",
-    "eva/w",
-    "eva/rho_raw",
-    "eva/rho_min",
-    "eva/rho_small",
-    "eva/sigma",
-    "eva/kl",
-    "eva/diffusion_loss",
-    "eva/belief_error",
-    "eva/belief_error_top10",
-];
-
-fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
-    let t = s.train.as_ref();
-    let mut row = vec![
-        s.env_steps.to_string(),
-        s.iteration.to_string(),
-        t.map_or(0, |t| t.episodes).to_string(),
-        opt(t.map(|t| t.success_rate)),
-        opt(t.map(|t| t.mean_return)),
-        opt(t.map(|t| t.mean_length)),
-    ];
-    row.extend((0..n_metrics).map(|k| opt(t.map(|t| t.metrics[k].1))));
-    let l = &s.losses;
-    row.extend([l.policy, l.value, l.entropy, l.approx_kl, l.clip_frac, l.grad_norm].map(|v| v.to_string()));
-    let eva = s.eva.map(|e| {
-        [
-            e.g,
-            e.w,
-            e.rho_raw,
-            e.rho_min,
-            e.rho_small,
-            e.sigma,
-            e.kl,
-            e.diffusion_loss,
-            e.belief_error,
-            e.belief_error_top,
-        ]
-    });
-    row.extend((0..EVA_COLUMNS.len()).map(|k| opt(eva.map(|e| e[k]))));
-    let bonus = s.bonus.map(|b| [b.extrinsic, b.novelty, b.hindsight, b.keys_seen]);
-    row.extend((0..BONUS_COLUMNS.len()).map(|k| opt(bonus.map(|b| b[k]))));
-    row
-}
-
-fn eval_header(metrics: &[&str]) -> Vec<String> {
-    let mut h: Vec<String> =
-        ["env_steps", "eval/episodes", "eval/success_rate", "eval/return", "eval/length"]
-            .map(String::from)
-            .to_vec();
-    h.extend(metrics.iter().map(|m| format!("eval/{m}")));
-    h
-}
-
-fn eval_row(env_steps: u64, e: &EpisodeSummary) -> Vec<String> {
-    let mut row = vec![
-        env_steps.to_string(),
-        e.episodes.to_string(),
-        e.success_rate.to_string(),
-        e.mean_return.to_string(),
-        e.mean_length.to_string(),
-    ];
-    row.extend(e.metrics.iter().map(|(_, v)| v.to_string()));
-    row
-}
-
-/// The evaluation curve of a run directory: `eval.csv`'s env steps, success rate and return,
-/// found by their column names; a malformed row is an error naming the file and the row.
-pub fn read_eval_curve(dir: &Path) -> Result<Vec<EvalPoint>, Error> {
-    let path = dir.join("eval.csv");
-    let text = std::fs::read_to_string(&path).map_err(Error::io("reading", &path))?;
-    let bad = |message: String| Error::Parse { origin: path.display().to_string(), message };
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let col =
-        |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(format!("no column `{name}`")));
-    let (steps, sr, er) = (col("env_steps")?, col("eval/success_rate")?, col("eval/return")?);
-    lines
-        .map(|line| {
-            let cells: Vec<&str> = line.split(',').collect();
-            let cell = |i: usize| cells.get(i).copied().unwrap_or_default();
-            let row = || bad(format!("bad row `{line}`"));
-            Ok(EvalPoint {
-                env_steps: cell(steps).parse().map_err(|_| row())?,
-                success_rate: cell(sr).parse().map_err(|_| row())?,
-                mean_return: cell(er).parse().map_err(|_| row())?,
-            })
-        })
-        .collect()
-}
-
-/// The first evaluated env-step count with success rate ≥ `threshold`.
-pub fn steps_to(curve: &[EvalPoint], threshold: f32) -> Option<u64> {
-    curve.iter().find(|p| p.success_rate >= threshold).map(|p| p.env_steps)
-}
-
-/// Trapezoidal area under the success curve, normalised by `budget` env steps, in [0, 1] (the
-/// last point's SR is held to the end of the budget).
-pub fn auc(curve: &[EvalPoint], budget: u64) -> f64 {
-    let (Some(last), true) = (curve.last(), budget > 0) else {
-        return 0.0;
-    };
-    let point = |p: &EvalPoint| (p.env_steps as f64, f64::from(p.success_rate));
-    let area: f64 = curve
-        .windows(2)
-        .map(|w| {
-            let ((x0, y0), (x1, y1)) = (point(&w[0]), point(&w[1]));
-            (x1 - x0) * (y0 + y1) / 2.0
-        })
-        .sum();
-    let (x, y) = point(last);
-    ((area + (budget as f64 - x).max(0.0) * y) / budget as f64).clamp(0.0, 1.0)
 }
 
 fn checkpoint_path(dir: &Path, env_steps: u64) -> PathBuf {
@@ -707,50 +537,4 @@ pub fn bench(config: Config, iterations: usize) -> Result<BenchReport, Error> {
         ceiling_fraction: gflops / (per_thread * config.threads as f64),
         timing,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn point(env_steps: u64, success_rate: f32) -> EvalPoint {
-        EvalPoint { env_steps, success_rate, mean_return: 0.0 }
-    }
-
-    #[test]
-    fn auc_and_steps_to_a_threshold_of_hand_made_curves() {
-        // SR jumps from 0 to 1 between 50 and 100 of a 200 budget: area 25 + 100 → 0.625.
-        let curve = [point(0, 0.0), point(50, 0.0), point(100, 1.0), point(200, 1.0)];
-        assert!((auc(&curve, 200) - 0.625).abs() < 1e-12);
-        // The last point is held to the end of the budget.
-        assert!((auc(&curve[..3], 200) - 0.625).abs() < 1e-12);
-        assert_eq!(auc(&[], 100), 0.0);
-        assert_eq!((steps_to(&curve, 0.5), steps_to(&curve[..2], 0.5)), (Some(100), None));
-    }
-
-    #[test]
-    fn truncation_keeps_whole_rows_up_to_the_checkpoint() {
-        let path = std::env::temp_dir().join(format!("evagen-truncate-{}.csv", std::process::id()));
-        std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n400,7").unwrap();
-        truncate_csv(&path, 300).unwrap();
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n");
-        std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3").unwrap();
-        truncate_csv(&path, 300).unwrap();
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n", "a partial row goes");
-        std::fs::remove_file(&path).unwrap();
-    }
-
-    #[test]
-    fn the_eval_curve_is_read_by_column_name_and_a_bad_row_is_an_error() {
-        let dir = std::env::temp_dir().join(format!("evagen-eval-curve-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        std::fs::write(dir.join("eval.csv"), "eval/return,env_steps,eval/success_rate\n7.5,100,0.25\n")
-            .unwrap();
-        let curve = read_eval_curve(&dir).unwrap();
-        assert_eq!(curve, vec![EvalPoint { env_steps: 100, success_rate: 0.25, mean_return: 7.5 }]);
-        std::fs::write(dir.join("eval.csv"), "env_steps,eval/success_rate,eval/return\n100,0.2\n").unwrap();
-        let err = read_eval_curve(&dir).unwrap_err().to_string();
-        assert!(err.contains("eval.csv") && err.contains("100,0.2"), "{err}");
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
 }

@@ -1,0 +1,100 @@
+//! A run's evaluation curve (`eval.csv`) and its statistics: steps to a success rate, AUC.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::error::Error;
+
+/// One evaluation point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EvalPoint {
+    /// Env steps when it was taken.
+    pub env_steps: u64,
+    /// Greedy success rate.
+    pub success_rate: f32,
+    /// Greedy mean team return.
+    pub mean_return: f32,
+}
+
+/// The evaluation curve of a run directory: `eval.csv`'s env steps, success rate and return,
+/// found by their column names; a malformed row is an error naming the file and the row.
+pub fn read_eval_curve(dir: &Path) -> Result<Vec<EvalPoint>, Error> {
+    let path = dir.join("eval.csv");
+    let text = std::fs::read_to_string(&path).map_err(Error::io("reading", &path))?;
+    let bad = |message: String| Error::Parse { origin: path.display().to_string(), message };
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col =
+        |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(format!("no column `{name}`")));
+    let (steps, sr, er) = (col("env_steps")?, col("eval/success_rate")?, col("eval/return")?);
+    lines
+        .map(|line| {
+            let cells: Vec<&str> = line.split(',').collect();
+            let cell = |i: usize| cells.get(i).copied().unwrap_or_default();
+            let row = || bad(format!("bad row `{line}`"));
+            Ok(EvalPoint {
+                env_steps: cell(steps).parse().map_err(|_| row())?,
+                success_rate: cell(sr).parse().map_err(|_| row())?,
+                mean_return: cell(er).parse().map_err(|_| row())?,
+            })
+        })
+        .collect()
+}
+
+/// The first evaluated env-step count with success rate ≥ `threshold`.
+pub fn steps_to(curve: &[EvalPoint], threshold: f32) -> Option<u64> {
+    curve.iter().find(|p| p.success_rate >= threshold).map(|p| p.env_steps)
+}
+
+/// Trapezoidal area under the success curve, normalised by `budget` env steps, in [0, 1] (the
+/// last point's SR is held to the end of the budget).
+pub fn auc(curve: &[EvalPoint], budget: u64) -> f64 {
+    let (Some(last), true) = (curve.last(), budget > 0) else {
+        return 0.0;
+    };
+    let point = |p: &EvalPoint| (p.env_steps as f64, f64::from(p.success_rate));
+    let area: f64 = curve
+        .windows(2)
+        .map(|w| {
+            let ((x0, y0), (x1, y1)) = (point(&w[0]), point(&w[1]));
+            (x1 - x0) * (y0 + y1) / 2.0
+        })
+        .sum();
+    let (x, y) = point(last);
+    ((area + (budget as f64 - x).max(0.0) * y) / budget as f64).clamp(0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(env_steps: u64, success_rate: f32) -> EvalPoint {
+        EvalPoint { env_steps, success_rate, mean_return: 0.0 }
+    }
+
+    #[test]
+    fn auc_and_steps_to_a_threshold_of_hand_made_curves() {
+        // SR jumps from 0 to 1 between 50 and 100 of a 200 budget: area 25 + 100 → 0.625.
+        let curve = [point(0, 0.0), point(50, 0.0), point(100, 1.0), point(200, 1.0)];
+        assert!((auc(&curve, 200) - 0.625).abs() < 1e-12);
+        // The last point is held to the end of the budget.
+        assert!((auc(&curve[..3], 200) - 0.625).abs() < 1e-12);
+        assert_eq!(auc(&[], 100), 0.0);
+        assert_eq!((steps_to(&curve, 0.5), steps_to(&curve[..2], 0.5)), (Some(100), None));
+    }
+
+    #[test]
+    fn the_eval_curve_is_read_by_column_name_and_a_bad_row_is_an_error() {
+        let dir = std::env::temp_dir().join(format!("evagen-eval-curve-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("eval.csv"), "eval/return,env_steps,eval/success_rate\n7.5,100,0.25\n")
+            .unwrap();
+        let curve = read_eval_curve(&dir).unwrap();
+        assert_eq!(curve, vec![EvalPoint { env_steps: 100, success_rate: 0.25, mean_return: 7.5 }]);
+        std::fs::write(dir.join("eval.csv"), "env_steps,eval/success_rate,eval/return\n100,0.2\n").unwrap();
+        let err = read_eval_curve(&dir).unwrap_err().to_string();
+        assert!(err.contains("eval.csv") && err.contains("100,0.2"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,142 @@
+//! The run's CSV logs: `train.csv` and `eval.csv` headers and rows, appending, and truncation
+//! to a checkpoint on resume.
+
+use std::fs::OpenOptions;
+use std::io::Write;
+use std::path::Path;
+
+use super::write_file;
+use crate::error::Error;
+use crate::trainer::{EpisodeSummary, IterStats};
+
+pub(super) fn append_row(path: &Path, fields: &[String]) -> Result<(), Error> {
+    let mut f =
+        OpenOptions::new().create(true).append(true).open(path).map_err(Error::io("opening", path))?;
+    writeln!(f, "{}", fields.join(",")).map_err(Error::io("writing", path))
+}
+
+/// Drops the rows of a CSV log past `env_steps` (its first column) and any partial row (fewer
+/// fields than the header: a write cut short by a kill), keeping the header.
+pub(super) fn truncate_csv(path: &Path, env_steps: u64) -> Result<(), Error> {
+    let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
+    let fields = text.lines().next().map_or(0, |h| h.split(',').count());
+    let mut kept = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
+        let whole = line.split(',').count() == fields;
+        if k == 0 || (whole && step.is_some_and(|s| s <= env_steps)) {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    write_file(path, &kept)
+}
+
+fn opt(x: Option<f32>) -> String {
+    x.map_or(String::new(), |v| v.to_string())
+}
+
+pub(super) fn train_header(metrics: &[&str]) -> Vec<String> {
+    let mut h: Vec<String> =
+        ["env_steps", "iteration", "train/episodes", "train/success_rate", "train/return", "train/length"]
+            .map(String::from)
+            .to_vec();
+    h.extend(metrics.iter().map(|m| format!("train/{m}")));
+    h.extend(
+        ["loss/policy", "loss/value", "loss/entropy", "loss/approx_kl", "loss/clip_frac", "loss/grad_norm"]
+            .map(String::from),
+    );
+    h.extend(EVA_COLUMNS.map(String::from));
+    h.extend(BONUS_COLUMNS.map(String::from));
+    h
+}
+
+/// The bonus's per-step reward means (empty for runs without one): the env's reward and the
+/// two intrinsic terms, per agent and step, and the distinct keys counted so far.
+const BONUS_COLUMNS: [&str; 4] =
+    ["reward/extrinsic", "reward/novelty", "reward/hindsight", "bonus/keys_seen"];
+
+/// EVA-Gen's per-iteration means (empty for other algorithms).
+const EVA_COLUMNS: [&str; 10] = [
+    "eva/g",
+    "eva/w",
+    "eva/rho_raw",
+    "eva/rho_min",
+    "eva/rho_small",
+    "eva/sigma",
+    "eva/kl",
+    "eva/diffusion_loss",
+    "eva/belief_error",
+    "eva/belief_error_top10",
+];
+
+pub(super) fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
+    let t = s.train.as_ref();
+    let mut row = vec![
+        s.env_steps.to_string(),
+        s.iteration.to_string(),
+        t.map_or(0, |t| t.episodes).to_string(),
+        opt(t.map(|t| t.success_rate)),
+        opt(t.map(|t| t.mean_return)),
+        opt(t.map(|t| t.mean_length)),
+    ];
+    row.extend((0..n_metrics).map(|k| opt(t.map(|t| t.metrics[k].1))));
+    let l = &s.losses;
+    row.extend([l.policy, l.value, l.entropy, l.approx_kl, l.clip_frac, l.grad_norm].map(|v| v.to_string()));
+    let eva = s.eva.map(|e| {
+        [
+            e.g,
+            e.w,
+            e.rho_raw,
+            e.rho_min,
+            e.rho_small,
+            e.sigma,
+            e.kl,
+            e.diffusion_loss,
+            e.belief_error,
+            e.belief_error_top,
+        ]
+    });
+    row.extend((0..EVA_COLUMNS.len()).map(|k| opt(eva.map(|e| e[k]))));
+    let bonus = s.bonus.map(|b| [b.extrinsic, b.novelty, b.hindsight, b.keys_seen]);
+    row.extend((0..BONUS_COLUMNS.len()).map(|k| opt(bonus.map(|b| b[k]))));
+    row
+}
+
+pub(super) fn eval_header(metrics: &[&str]) -> Vec<String> {
+    let mut h: Vec<String> =
+        ["env_steps", "eval/episodes", "eval/success_rate", "eval/return", "eval/length"]
+            .map(String::from)
+            .to_vec();
+    h.extend(metrics.iter().map(|m| format!("eval/{m}")));
+    h
+}
+
+pub(super) fn eval_row(env_steps: u64, e: &EpisodeSummary) -> Vec<String> {
+    let mut row = vec![
+        env_steps.to_string(),
+        e.episodes.to_string(),
+        e.success_rate.to_string(),
+        e.mean_return.to_string(),
+        e.mean_length.to_string(),
+    ];
+    row.extend(e.metrics.iter().map(|(_, v)| v.to_string()));
+    row
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn truncation_keeps_whole_rows_up_to_the_checkpoint() {
+        let path = std::env::temp_dir().join(format!("evagen-truncate-{}.csv", std::process::id()));
+        std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n400,7").unwrap();
+        truncate_csv(&path, 300).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n");
+        std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3").unwrap();
+        truncate_csv(&path, 300).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n", "a partial row goes");
+        std::fs::remove_file(&path).unwrap();
+    }
+}
