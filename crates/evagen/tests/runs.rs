@@ -92,6 +92,10 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     let (train, eval) = kill_and_resume(&rb.dir);
     assert_eq!(read(&ra.dir.join("train.csv")), train, "train.csv differs after resume");
     assert_eq!(read(&ra.dir.join("eval.csv")), eval, "eval.csv differs after resume");
+    // metrics.jsonl: one record per row of both logs, and resumed like them.
+    let jsonl = read(&rb.dir.join("metrics.jsonl"));
+    assert_eq!(jsonl.lines().count(), 6 + 4, "6 train rows, 4 evaluations");
+    assert_eq!(read(&ra.dir.join("metrics.jsonl")), jsonl, "metrics.jsonl differs after resume");
     let meta: serde_json::Value = serde_json::from_str(&read(&rb.dir.join("meta.json"))).unwrap();
     assert_eq!(meta["resumes"][0]["from_env_steps"], 300);
 

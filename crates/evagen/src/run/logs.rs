@@ -1,5 +1,6 @@
-//! The run's CSV logs: `train.csv` and `eval.csv` headers and rows, appending, and truncation
-//! to a checkpoint on resume.
+//! The run's logs: `train.csv` and `eval.csv` headers and rows, the same rows as JSON lines
+//! (`metrics.jsonl`, one object per row with its `log` and every column, empty cells as null),
+//! appending, and truncation to a checkpoint on resume.
 
 use std::fs::OpenOptions;
 use std::io::Write;
@@ -13,6 +14,39 @@ pub(super) fn append_row(path: &Path, fields: &[String]) -> Result<(), Error> {
     let mut f =
         OpenOptions::new().create(true).append(true).open(path).map_err(Error::io("opening", path))?;
     writeln!(f, "{}", fields.join(",")).map_err(Error::io("writing", path))
+}
+
+/// Appends one row of the log named `log` (`train`, `eval`) to `metrics.jsonl` in `dir`, as
+/// an object of its `header`'s columns (integers and floats as JSON numbers, empty cells as null).
+pub(super) fn append_jsonl(dir: &Path, log: &str, header: &[String], row: &[String]) -> Result<(), Error> {
+    let mut record = serde_json::Map::new();
+    record.insert("log".into(), log.into());
+    for (name, cell) in header.iter().zip(row) {
+        let value = match cell.parse::<u64>() {
+            Ok(n) => Some(serde_json::Number::from(n)),
+            Err(_) => cell.parse::<f64>().ok().and_then(serde_json::Number::from_f64),
+        };
+        record.insert(name.clone(), value.map_or(serde_json::Value::Null, serde_json::Value::Number));
+    }
+    let line = serde_json::Value::Object(record).to_string();
+    append_row(&dir.join("metrics.jsonl"), &[line])
+}
+
+/// Drops the records of `metrics.jsonl` past `env_steps` and any partial line.
+pub(super) fn truncate_jsonl(path: &Path, env_steps: u64) -> Result<(), Error> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(()); // a run from before the JSON log
+    };
+    let mut kept = String::new();
+    for line in text.lines() {
+        let steps =
+            serde_json::from_str::<serde_json::Value>(line).ok().and_then(|v| v["env_steps"].as_f64());
+        if steps.is_some_and(|s| s <= env_steps as f64) {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    write_file(path, &kept)
 }
 
 /// Drops the rows of a CSV log past `env_steps` (its first column) and any partial row (fewer
@@ -138,5 +172,25 @@ mod tests {
         truncate_csv(&path, 300).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n", "a partial row goes");
         std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn json_lines_hold_every_column_and_truncate_like_the_csv() {
+        let dir = std::env::temp_dir().join(format!("evagen-jsonl-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let header: Vec<String> = ["env_steps", "loss/policy", "eva/g"].map(String::from).to_vec();
+        for (steps, loss) in [("100", "0.5"), ("200", "-1.25")] {
+            append_jsonl(&dir, "train", &header, &[steps.into(), loss.into(), String::new()]).unwrap();
+        }
+        let path = dir.join("metrics.jsonl");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text.lines().next().unwrap(),
+            r#"{"env_steps":100,"eva/g":null,"log":"train","loss/policy":0.5}"#
+        );
+        std::fs::write(&path, format!("{text}{{\"env_st")).unwrap();
+        truncate_jsonl(&path, 100).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap().lines().count(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

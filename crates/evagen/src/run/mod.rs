@@ -5,6 +5,7 @@
 //! `meta.json` (commit, crate version, command, machine, start/end, resumptions),
 //! `train.csv` (one row per iteration; identical for identical seeds), `perf.csv` (wall-clock
 //! throughput per iteration, which is not reproducible and so kept apart), `eval.csv`,
+//! `metrics.jsonl` (the rows of both as JSON lines),
 //! `checkpoints/step<env_steps>.ckpt` and `summary.json`.
 
 use std::path::{Path, PathBuf};
@@ -19,7 +20,9 @@ mod curve;
 mod logs;
 
 pub use curve::{EvalPoint, auc, read_eval_curve, steps_to};
-use logs::{append_row, eval_header, eval_row, train_header, train_row, truncate_csv};
+use logs::{
+    append_jsonl, append_row, eval_header, eval_row, train_header, train_row, truncate_csv, truncate_jsonl,
+};
 
 use crate::config::{Config, EvalPolicy};
 use crate::error::Error;
@@ -293,6 +296,7 @@ pub fn resume(
     for log in ["train.csv", "eval.csv", "perf.csv"] {
         truncate_csv(&dir.join(log), trainer.env_steps())?;
     }
+    truncate_jsonl(&dir.join("metrics.jsonl"), trainer.env_steps())?;
     write_file(&dir.join("config.toml"), &config.to_toml())?;
     let meta_path = dir.join("meta.json");
     let mut meta = read_json(&meta_path)?;
@@ -345,6 +349,11 @@ fn drive(
     let config = trainer.config().clone();
     let total = config.steps;
     let n_metrics = trainer.metric_names().len();
+    let (train_cols, eval_cols) = (train_header(trainer.metric_names()), eval_header(trainer.metric_names()));
+    let log_eval = |row: Vec<String>| -> Result<(), Error> {
+        append_row(&dir.join("eval.csv"), &row)?;
+        append_jsonl(&dir, "eval", &eval_cols, &row)
+    };
     let start = Instant::now();
     let start_steps = trainer.env_steps();
     let mut last_ckpt = latest_checkpoint(&dir).ok();
@@ -353,7 +362,7 @@ fn drive(
     // A fresh run (a run resumed from its step-0 checkpoint has both already).
     if start_steps == 0 && last_ckpt.is_none() {
         let e = trainer.evaluate(config.eval_episodes)?;
-        append_row(&dir.join("eval.csv"), &eval_row(0, &e))?;
+        log_eval(eval_row(0, &e))?;
         last_eval = Some(e);
         // A run killed before its first interval still resumes (from the start, exactly).
         let path = checkpoint_path(&dir, 0);
@@ -371,7 +380,9 @@ fn drive(
         })?;
         let now = stats.env_steps;
         let sps = (now - start_steps) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-        append_row(&dir.join("train.csv"), &train_row(&stats, n_metrics))?;
+        let row = train_row(&stats, n_metrics);
+        append_row(&dir.join("train.csv"), &row)?;
+        append_jsonl(&dir, "train", &train_cols, &row)?;
         append_row(
             &dir.join("perf.csv"),
             &[
@@ -383,7 +394,7 @@ fn drive(
         )?;
         if crossed(before, now, config.eval_interval) || now >= total {
             let e = trainer.evaluate(config.eval_episodes)?;
-            append_row(&dir.join("eval.csv"), &eval_row(now, &e))?;
+            log_eval(eval_row(now, &e))?;
             last_eval = Some(e);
         }
         observer.iteration(&Progress {
