@@ -114,6 +114,15 @@ impl Mace {
         seed: u64,
     ) -> Result<Mace, Error> {
         config.validate()?;
+        if spec.n_actions > 256 {
+            return Err(Error::InvalidInput {
+                what: "MACE bonus",
+                reason: format!(
+                    "its table keys hold up to 256 actions; {} has {}",
+                    spec.name, spec.n_actions
+                ),
+            });
+        }
         let hash = match (config.keys, env_has_cells) {
             (KeySource::Cells, false) => {
                 return Err(Error::InvalidValue {
