@@ -43,6 +43,9 @@ enum Command {
     Train(train::TrainArgs),
     /// Greedy evaluation of a run's newest checkpoint.
     Eval(train::EvalArgs),
+    /// Print the config that `--config` files and `--set` overrides resolve to (every key; none
+    /// given: the defaults).
+    Config(train::ConfigArgs),
 }
 
 #[derive(Subcommand)]
@@ -77,6 +80,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Status::Interrupted => ExitCode::from(130),
         }),
         Command::Eval(args) => done(train::run_eval(&args)),
+        Command::Config(args) => done(train::run_config(&args)),
         Command::Bench(BenchCommand::Train(args)) => done(train::run_bench_train(&args)),
     }
 }

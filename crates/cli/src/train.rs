@@ -147,6 +147,12 @@ fn shell_quoted(arg: &str) -> String {
     }
 }
 
+/// Runs `evagen config`: prints the config these arguments resolve to, every key included.
+pub fn run_config(args: &ConfigArgs) -> Result<()> {
+    print!("{}", args.resolve()?.to_toml());
+    Ok(())
+}
+
 /// Runs `evagen train`; returns how the run ended.
 pub fn run_train(args: &TrainArgs) -> Result<Status> {
     let stop = Arc::new(AtomicBool::new(false));
