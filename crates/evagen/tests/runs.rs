@@ -145,7 +145,8 @@ fn a_run_with_the_mace_bonus_is_labelled_logs_its_rewards_and_resumes_exactly() 
     std::fs::remove_dir_all(dir).unwrap();
 }
 
-/// `keep_checkpoints = 1` leaves only the newest checkpoint, and the run still resumes.
+/// `keep_checkpoints = 1` leaves only the newest checkpoint, the run still resumes, and the
+/// retention may change on resume.
 #[test]
 fn checkpoint_retention_keeps_the_newest() {
     let dir = scratch("keep");
@@ -155,7 +156,16 @@ fn checkpoint_retention_keeps_the_newest() {
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
         .collect();
     assert_eq!(names, vec!["step000000000600.ckpt".to_string()]);
+    // The retention may change on resume (it is not part of what the checkpoint must match).
+    let cfg = r.dir.join("config.toml");
+    std::fs::write(&cfg, read(&cfg).replace("keep_checkpoints = 1", "keep_checkpoints = 2")).unwrap();
     assert_eq!(run::resume(&r.dir, Some(800), &opts(), &mut Silent).unwrap().summary.env_steps, 800);
+    let mut names: Vec<String> = std::fs::read_dir(r.dir.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["step000000000600.ckpt", "step000000000800.ckpt"]);
     std::fs::remove_dir_all(dir).unwrap();
 }
 

@@ -55,7 +55,8 @@ impl Trainer {
     }
 
     /// Restores a learner from a checkpoint. The checkpoint's config must equal `config` in
-    /// everything but `steps` (the budget may be extended) and `eval_policy`; the envs restart from the seeds of
+    /// everything but `steps` (the budget may be extended), `eval_policy` and
+    /// `keep_checkpoints`; the envs restart from the seeds of
     /// the checkpoint's env-step count.
     pub fn load(path: &std::path::Path, config: &Config, factory: EnvFactory) -> Result<Trainer, Error> {
         let bad = |reason: String| Error::Checkpoint { path: path.to_path_buf(), reason };
@@ -65,6 +66,7 @@ impl Trainer {
         let mut saved = header.config.clone();
         saved.steps = config.steps;
         saved.eval_policy = config.eval_policy;
+        saved.keep_checkpoints = config.keep_checkpoints;
         if &saved != config {
             return Err(bad(format!(
                 "it was written by a run with a different config (checkpoint → run):\n  {}",
