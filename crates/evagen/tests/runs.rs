@@ -98,6 +98,7 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     assert_eq!(read(&ra.dir.join("metrics.jsonl")), jsonl, "metrics.jsonl differs after resume");
     let meta: serde_json::Value = serde_json::from_str(&read(&rb.dir.join("meta.json"))).unwrap();
     assert_eq!(meta["resumes"][0]["from_env_steps"], 300);
+    assert_eq!(meta["resumes"][0]["build_commit"], meta["build_commit"], "a resume records its binary");
 
     // Killed before its first interval: the step-0 checkpoint restarts it exactly.
     for f in ["step000000000300.ckpt", "step000000000600.ckpt"] {

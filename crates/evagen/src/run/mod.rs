@@ -124,6 +124,11 @@ pub fn run_dir(out: &Path, config: &Config) -> PathBuf {
     dir.join(config.label()).join(format!("seed{}", config.seed))
 }
 
+/// The commit the binary was built from, if the build could read it.
+fn build_commit() -> Option<&'static str> {
+    Some(env!("EVAGEN_BUILD_COMMIT")).filter(|c| !c.is_empty())
+}
+
 fn unix_now() -> f64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
 }
@@ -228,7 +233,7 @@ pub fn train(
         &json!({
             "git_commit": git(&["rev-parse", "HEAD"]),
             "git_dirty": dirty,
-            "build_commit": Some(env!("EVAGEN_BUILD_COMMIT")).filter(|c| !c.is_empty()),
+            "build_commit": build_commit(),
             "crate_version": env!("CARGO_PKG_VERSION"),
             "command": opts.command,
             "machine": machine(),
@@ -303,6 +308,7 @@ pub fn resume(
     if let Some(list) = meta.get_mut("resumes").and_then(Value::as_array_mut) {
         list.push(json!({
             "command": opts.command,
+            "build_commit": build_commit(),
             "start_unix": unix_now(),
             "from_env_steps": trainer.env_steps(),
             "checkpoint": ckpt.file_name().map(|n| n.to_string_lossy().to_string()),
