@@ -326,27 +326,19 @@ impl Config {
     /// The dotted keys whose values differ between `self` and `other`, as
     /// `key: <self's value> → <other's value>`, in key order.
     pub fn differences(&self, other: &Config) -> Vec<String> {
-        fn leaves(c: &Config) -> std::collections::BTreeMap<String, String> {
-            fn walk(t: &toml::Table, prefix: &str, out: &mut std::collections::BTreeMap<String, String>) {
-                for (k, v) in t {
-                    match v {
-                        Value::Table(t) => walk(t, &join(prefix, k), out),
-                        v => {
-                            out.insert(join(prefix, k), v.to_string());
-                        }
-                    }
-                }
-            }
-            let mut out = std::collections::BTreeMap::new();
-            if let Ok(Value::Table(t)) = Value::try_from(c) {
-                walk(&t, "", &mut out);
-            }
-            out
-        }
-        let (a, b) = (leaves(self), leaves(other));
-        a.iter()
-            .filter(|(k, v)| b.get(*k) != Some(v))
-            .map(|(k, v)| format!("{k}: {v} → {}", b.get(k).map_or("(absent)", String::as_str)))
+        let table = |c: &Config| match Value::try_from(c) {
+            Ok(Value::Table(t)) => t,
+            _ => unreachable!("a config serialises to a table"),
+        };
+        let (a, b) = (table(self), table(other));
+        let mut keys = Vec::new();
+        leaf_keys(&a, "", &mut keys);
+        keys.into_iter()
+            .filter_map(|k| {
+                let (x, y) = (lookup(&a, &k)?, lookup(&b, &k));
+                (Some(x) != y)
+                    .then(|| format!("{k}: {x} → {}", y.map_or("(absent)".into(), Value::to_string)))
+            })
             .collect()
     }
 

@@ -98,6 +98,15 @@ pub struct Mace {
     /// The envs were (re)built since the last rollout: their first observations are visits.
     count_resets: bool,
     terms: Terms,
+    scratch: StepScratch,
+}
+
+/// Reused per-step buffers of [`Mace::after_step`].
+#[derive(Debug, Default)]
+struct StepScratch {
+    keys: Vec<CountKey>,
+    finals: Vec<CountKey>,
+    done: Vec<bool>,
 }
 
 impl Mace {
@@ -150,6 +159,7 @@ impl Mace {
             keys: vec![CountKey::default(); (steps + 1) * envs * n],
             count_resets: true,
             terms: Terms::default(),
+            scratch: StepScratch::default(),
             config: config.clone(),
         })
     }
@@ -187,27 +197,43 @@ impl Mace {
 
     /// Before a rollout's first step, from the envs' current observations.
     pub fn begin_rollout(&mut self, venv: &VecEnv) {
-        let keys = self.keys_of(venv.count_keys(), venv.obs());
+        let keys = self.keys_of(venv);
         self.begin(&keys);
     }
 
-    /// After step `t` of the rollout.
+    /// After step `t` of the rollout. Reuses its scratch buffers: no allocation per step.
     pub fn after_step(&mut self, t: usize, venv: &VecEnv) {
-        let keys = self.keys_of(venv.count_keys(), venv.obs());
-        let finals = self.keys_of(venv.final_count_keys(), venv.final_obs());
-        let done: Vec<bool> = venv.terminated().iter().zip(venv.truncated()).map(|(a, b)| a | b).collect();
-        self.step(t, &keys, &finals, &done);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        scratch.done.clear();
+        scratch.done.extend(venv.terminated().iter().zip(venv.truncated()).map(|(a, b)| a | b));
+        match (&self.hash, venv.count_keys(), venv.final_count_keys()) {
+            (None, Some(keys), Some(finals)) => self.step(t, keys, finals, &scratch.done),
+            _ => {
+                self.hash_into(venv.obs(), &mut scratch.keys);
+                self.hash_into(venv.final_obs(), &mut scratch.finals);
+                self.step(t, &scratch.keys, &scratch.finals, &scratch.done);
+            }
+        }
+        self.scratch = scratch;
     }
 
-    /// The env's keys, or the SimHash codes of the observations `[E × N × obs_dim]`.
-    fn keys_of(&mut self, cells: Option<&[CountKey]>, obs: &[f32]) -> Vec<CountKey> {
-        match (&self.hash, cells) {
-            (None, Some(cells)) => cells.to_vec(),
-            (Some(hash), _) => {
-                obs.chunks_exact(self.obs_dim).map(|o| CountKey { cell: hash.code(o), flags: 0 }).collect()
+    /// The env's keys for the observations to act on, or their SimHash codes.
+    fn keys_of(&self, venv: &VecEnv) -> Vec<CountKey> {
+        match (&self.hash, venv.count_keys()) {
+            (None, Some(keys)) => keys.to_vec(),
+            _ => {
+                let mut keys = Vec::new();
+                self.hash_into(venv.obs(), &mut keys);
+                keys
             }
-            (None, None) => unreachable!("Mace::new checked that the env has cells"),
         }
+    }
+
+    /// The SimHash codes of the observations `[E × N × obs_dim]` into `out`.
+    fn hash_into(&self, obs: &[f32], out: &mut Vec<CountKey>) {
+        let hash = self.hash.as_ref().expect("Mace::new chose SimHash for an env without cells");
+        out.clear();
+        out.extend(obs.chunks_exact(self.obs_dim).map(|o| CountKey { cell: hash.code(o), flags: 0 }));
     }
 
     fn visit(&mut self, keys: &[CountKey]) {
