@@ -483,7 +483,7 @@ mod tests {
         let m = msg(&["threads=100000"]);
         assert!(m.contains("`threads`") && m.contains("256"), "{m}");
         let m = msg(&["algo=eva-gen", "eva.msg_bits=17"]);
-        assert!(m.contains("`eva.msg_bits`") && m.contains("1..=16"), "{m}");
+        assert!(m.contains("`eva.msg_bits`") && m.contains("0..=16"), "{m}");
     }
 
     #[test]

@@ -25,7 +25,12 @@ pub fn check_budget(
     budget_bits: usize,
 ) -> Result<(), String> {
     let used = bits_per_step(n_agents, msg_dim, msg_bits);
-    if msg_bits == 0 || msg_bits > 16 {
+    if msg_bits == 0 {
+        return Err(format!(
+            "{n_agents} agents × {msg_dim} dims leave less than one bit per message dimension of B = {budget_bits}"
+        ));
+    }
+    if msg_bits > 16 {
         return Err(format!("msg_bits must lie in 1..=16, got {msg_bits}"));
     }
     if used > budget_bits {

@@ -33,6 +33,21 @@ pub enum ActorInput {
     Belief,
 }
 
+/// Which summary of the belief distribution q(ẑ | o, c) the actor acts on, in training and in
+/// evaluation alike.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BeliefKind {
+    /// DDIM from the fixed start z_K = 0: the probability-flow ODE's deterministic map from
+    /// (o, c) to ẑ, so the same observation and context give the same belief. Training also
+    /// draws the M random samples, for σ̄ only.
+    Flow,
+    /// The mean of the M belief samples.
+    Mean,
+    /// The first of the M samples: a fresh random belief at every decision.
+    Sample,
+}
+
 /// EVA-Gen hyperparameters (docs/method.md §4.1–4.3 and their decisions).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -59,7 +74,8 @@ pub struct EvaConfig {
     pub aux_batch: usize,
     /// Adam learning rate of the denoiser and the messenger.
     pub aux_lr: f64,
-    /// Lower clip of g / mean g (Eq. 12).
+    /// Lower clip of g / mean g (Eq. 12); 1/ρ_max by default, so that ρ's clip of 1/w never
+    /// cuts (the rectification exactly undoes the value-weighted sampling, up to the gate).
     pub w_min: f64,
     /// Upper clip of g / mean g (Eq. 12).
     pub w_max: f64,
@@ -67,7 +83,8 @@ pub struct EvaConfig {
     pub alpha: f64,
     /// Message width.
     pub msg_dim: usize,
-    /// Bits per message dimension.
+    /// Bits per message dimension; 0: the most the budget allows, ⌊B / (N · msg_dim)⌋ (at most
+    /// 16), so that the messages use the bandwidth and a B sweep is one key.
     pub msg_bits: u32,
     /// Bandwidth budget B: bits all agents may send per step (Eq. 16).
     pub bandwidth_bits: usize,
@@ -75,21 +92,26 @@ pub struct EvaConfig {
     pub drop_prob: f64,
     /// Std of the Gaussian corruption of received messages.
     pub noise_std: f64,
-    /// KL weight β of the CIB loss (Eq. 19).
+    /// KL weight β of the CIB loss (Eq. 19). The target y is standardised (running mean and
+    /// std), so with s = 1 a message that carries nothing about y costs 0.5 nats of likelihood
+    /// over one that predicts it exactly: β = 1e-3 prices one nat of KL at 1/500 of that.
     pub beta: f64,
-    /// Fixed std of the CIB decoder's likelihood.
+    /// Fixed std s of the CIB decoder's likelihood, in units of y's running std.
     pub decoder_std: f64,
     /// The CIB target y.
     pub cib_target: CibTarget,
     /// The actor's input.
     pub actor_input: ActorInput,
+    /// The belief the actor acts on.
+    pub belief: BeliefKind,
     /// Belief samples M per agent for the epistemic spread (Eq. 21).
     pub belief_samples: usize,
     /// Lower clip ρ_min of 1/w (Eq. 22).
     pub rho_min: f64,
     /// Upper clip ρ_max of 1/w (Eq. 22).
     pub rho_max: f64,
-    /// Gain λ of the uncertainty gate (Eq. 22).
+    /// Gain λ of the uncertainty gate (Eq. 22), on the scale-free spread σ̄ (≈ 1 for a belief
+    /// that knows nothing beyond the latent's marginal, see [`super::rectification`]).
     pub rho_lambda: f64,
 }
 
@@ -107,18 +129,19 @@ impl Default for EvaConfig {
             aux_updates: 8,
             aux_batch: 256,
             aux_lr: 1e-3,
-            w_min: 1e-3,
+            w_min: 0.1,
             w_max: 10.0,
             alpha: 1.0,
             msg_dim: 8,
-            msg_bits: 4,
-            bandwidth_bits: 512,
+            msg_bits: 0,
+            bandwidth_bits: 64,
             drop_prob: 0.0,
             noise_std: 0.0,
             beta: 1e-3,
             decoder_std: 1.0,
             cib_target: CibTarget::Value,
             actor_input: ActorInput::BeliefObs,
+            belief: BeliefKind::Flow,
             belief_samples: 2,
             rho_min: 0.1,
             rho_max: 10.0,
@@ -160,14 +183,25 @@ impl EvaConfig {
             self.rho_min,
             "must satisfy 0 < rho_min <= rho_max < inf",
         )?;
-        check((1..=16).contains(&self.msg_bits), "eva.msg_bits", self.msg_bits, "must lie in 1..=16")?;
+        check(self.msg_bits <= 16, "eva.msg_bits", self.msg_bits, "must lie in 0..=16 (0: as many as B allows)")?;
         check(self.rho_lambda > 0.0, "eva.rho_lambda", self.rho_lambda, "must be > 0")
+    }
+
+    /// Bits per message dimension for `n_agents` agents: `msg_bits`, or with 0 the most that
+    /// fit the budget (at most 16; 0 when not even one fits, which [`Self::check_budget`]
+    /// refuses).
+    pub fn bits_per_dim(&self, n_agents: usize) -> u32 {
+        match self.msg_bits {
+            0 => (self.bandwidth_bits / (n_agents * self.msg_dim).max(1)).min(16) as u32,
+            bits => bits,
+        }
     }
 
     /// The bandwidth constraint Σ_i bits(u_i) ≤ B for `n_agents` agents, as a config error on
     /// `eva.bandwidth_bits` that names the numbers.
     pub fn check_budget(&self, n_agents: usize) -> Result<(), Error> {
-        super::channel::check_budget(n_agents, self.msg_dim, self.msg_bits, self.bandwidth_bits).map_err(
+        let bits = self.bits_per_dim(n_agents);
+        super::channel::check_budget(n_agents, self.msg_dim, bits, self.bandwidth_bits).map_err(
             |reason| Error::InvalidValue {
                 key: "eva.bandwidth_bits".into(),
                 value: self.bandwidth_bits.to_string(),

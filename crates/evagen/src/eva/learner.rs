@@ -2,6 +2,12 @@
 //! then a batched DDIM belief for every agent of every env), and per-rollout learning (value
 //! sensitivity g → sampling weights w, rectification ρ, the diffusion replay and the denoiser
 //! and messenger updates). The recipe's [`EvaKinds`] switch the three ablations.
+//!
+//! The diffusion model works in the standardised latent space: targets z = φ̄(s) are divided,
+//! per dimension, by their running std after their running mean is taken off ([`Moments`]), so
+//! the beliefs reach the actor on the scale of its other inputs, and belief spreads and errors
+//! are read in units of the latent's own spread (comparable across runs and ablations whose
+//! critics differ). The actor acts on [`BeliefKind`]'s summary of q(ẑ | o, c).
 
 use std::collections::VecDeque;
 
@@ -13,11 +19,12 @@ use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
 use super::channel::{Channel, Reception, quantise, quantise_straight_through};
-use super::config::{CibTarget, EvaConfig};
+use super::config::{BeliefKind, CibTarget, EvaConfig};
 use super::denoiser::{DdimSampler, Denoiser, draw_steps_and_noise, noise_prediction_loss};
 use super::fused_acting::FusedActing;
 use super::latent::{Ema, LatentCritic};
-use super::rectification::{Rectification, belief_spread, normalised};
+use super::moments::Moments;
+use super::rectification::{Rectification, belief_spread, effective_sample_share, normalised};
 use super::vib::Vib;
 use super::weighted::{WeightedSampler, sensitivity_weights};
 use crate::checkpoint::{f32_bytes, f32s, pack, unpack};
@@ -42,14 +49,22 @@ pub struct EvaStats {
     pub rho_min: f32,
     /// Share of samples whose normalised ρ is below 0.1 (almost out of the loss).
     pub rho_small: f32,
-    /// Belief spread σ̄ (mean over agents of tr Cov of the M samples).
+    /// Share of samples whose normalised ρ is below 1e-3 (out of the loss).
+    pub rho_tiny: f32,
+    /// Kish's effective sample size of the normalised ρ as a share of the rollout,
+    /// (Σρ)² / (N Σρ²).
+    pub ess: f32,
+    /// Belief spread σ̄: mean over agents of tr Cov / d of the M standardised samples (≈ 1 for
+    /// a belief that knows nothing beyond the latent's marginal).
     pub sigma: f32,
     /// KL(q_ψ(u|o) ‖ N(0, I)) of the messages, nats (the bit-rate proxy); 0 without the
     /// bottleneck, whose messages are deterministic.
     pub kl: f32,
     /// Noise-prediction loss of the denoiser.
     pub diffusion_loss: f32,
-    /// Belief error ‖ẑ − z‖ against the EMA target latent, over all samples.
+    /// Error of the belief the actor acted on against the EMA target latent, both standardised:
+    /// the root mean square over dimensions, averaged over samples (0: exact; ≈ √2 for a
+    /// belief drawn independently of z from its marginal).
     pub belief_error: f32,
     /// Belief error on the samples whose g is in the top 10%.
     pub belief_error_top: f32,
@@ -75,7 +90,8 @@ struct Replayed {
     w: Vec<f32>,
 }
 
-/// What perception recorded for each sample of the current rollout.
+/// What perception recorded for each sample of the current rollout: the target latents (raw),
+/// what was heard, the belief acted on (standardised) and the team's belief spread.
 struct Record {
     z: Vec<f32>,
     heard: Heard,
@@ -107,6 +123,12 @@ pub struct EvaGen {
     /// they have trained.
     fused: Option<FusedActing>,
     channel: Channel,
+    /// Bits per message dimension ([`EvaConfig::bits_per_dim`]).
+    bits: u32,
+    /// Running moments of the target latents z (the diffusion model's standardisation).
+    latents: Moments,
+    /// Running moments of the CIB target y.
+    cib_targets: Moments,
     rectification: Rectification,
     rng: EnvRng,
     replay: VecDeque<Replayed>,
@@ -143,6 +165,9 @@ impl EvaGen {
             sampler: DdimSampler::new(&c.diffusion())?,
             fused: None,
             channel: Channel { drop_prob: c.drop_prob as f32, noise_std: c.noise_std as f32 },
+            bits: c.bits_per_dim(spec.n_agents),
+            latents: Moments::new(d, c.replay_rollouts * samples),
+            cib_targets: Moments::new(1, c.replay_rollouts * samples),
             rectification: Rectification {
                 rho_min: c.rho_min as f32,
                 rho_max: c.rho_max as f32,
@@ -171,7 +196,8 @@ impl EvaGen {
     }
 
     /// The learner's state for a checkpoint: its random stream, denoiser and messenger with
-    /// their optimizers, the EMA target encoder and the diffusion replay.
+    /// their optimizers, the EMA target encoder, the diffusion replay and the running moments
+    /// of z and y.
     pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
         let record = |r: ModuleRecord| r.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
         let optim = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
@@ -192,6 +218,8 @@ impl EvaGen {
             optim(&self.vib_optim)?,
             record(self.target.target().clone().into_record())?,
             pack(&replay.iter().map(|r| &r[..]).collect::<Vec<_>>()),
+            self.latents.to_bytes(),
+            self.cib_targets.to_bytes(),
         ];
         Ok(pack(&sections.each_ref().map(|s| &s[..])))
     }
@@ -216,9 +244,13 @@ impl EvaGen {
 
     /// Restores the state of [`Self::to_bytes`] into a learner built from the same config.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let [rng, denoiser, denoiser_optim, vib, vib_optim, target, replay] = unpack(bytes)?[..] else {
-            return Err("expected 7 sections".into());
+        let [rng, denoiser, denoiser_optim, vib, vib_optim, target, replay, latents, cib_targets] =
+            unpack(bytes)?[..]
+        else {
+            return Err("expected 9 sections (a checkpoint of this build's EVA-Gen)".into());
         };
+        self.latents.restore(latents).map_err(|e| format!("latent moments: {e}"))?;
+        self.cib_targets.restore(cib_targets).map_err(|e| format!("CIB target moments: {e}"))?;
         let record = |b: &[u8], what: &str| {
             ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
         };
@@ -298,7 +330,7 @@ impl EvaGen {
                 host(self.vib.valid().encode(obs_t).mean)
             }
         };
-        let messages: Vec<f32> = means.into_iter().map(|x| quantise(x, self.c.msg_bits)).collect();
+        let messages: Vec<f32> = means.into_iter().map(|x| quantise(x, self.bits)).collect();
         let mut contexts = vec![0.0; rows * cd];
         let mut receptions = Vec::with_capacity(rows / n);
         for (msg, ctx) in messages.chunks_exact(n * md).zip(contexts.chunks_exact_mut(n * cd)) {
@@ -313,17 +345,31 @@ impl EvaGen {
             cond.extend_from_slice(&obs[r * od..(r + 1) * od]);
             cond.extend_from_slice(&contexts[r * cd..(r + 1) * cd]);
         }
-        let mut samples: Vec<f32> = (0..m * rows * d).map(|_| rng.sample(StandardNormal)).collect();
-        match &mut self.fused {
-            Some(f) => f.ddim.sample(&self.sampler, &self.denoiser, &mut samples, &cond),
-            None => {
-                let noise = Tensor::<2>::from_data(TensorData::new(samples, [m * rows, d]), &self.device);
-                let cond =
-                    Tensor::<2>::from_data(TensorData::new(cond, [rows, cw]), &self.device).repeat_dim(0, m);
-                let beliefs = self.sampler.sample(&self.denoiser.valid(), noise, cond);
-                samples = host(beliefs.expect("shapes are the learner's own"));
-            }
+        // DDIM chains, each a block of `rows` rows: with the flow belief first one from z_K = 0,
+        // then the M random ones, drawn while training (for σ̄) or when the belief is made of them.
+        let flow = self.c.belief == BeliefKind::Flow;
+        let fixed = usize::from(flow);
+        let random = if flow && record.is_none() { 0 } else { m };
+        let mut z = vec![0.0; (fixed + random) * rows * d];
+        z[fixed * rows * d..].iter_mut().for_each(|v| *v = rng.sample(StandardNormal));
+        self.sample_beliefs(&mut z, &cond);
+        let (start_at_zero, samples) = z.split_at(fixed * rows * d);
+        let belief: Vec<f32> = match self.c.belief {
+            BeliefKind::Flow => start_at_zero.to_vec(),
+            BeliefKind::Mean => (0..rows * d)
+                .map(|k| (0..m).map(|s| samples[s * rows * d + k]).sum::<f32>() / m as f32)
+                .collect(),
+            BeliefKind::Sample => samples[..rows * d].to_vec(),
+        };
+        let width = out.len() / rows;
+        for (r, row) in out.chunks_exact_mut(width).enumerate() {
+            row[..d].copy_from_slice(&belief[r * d..(r + 1) * d]);
+            let rest = &mut row[d..];
+            let obs_part = rest.len() - n;
+            rest[..obs_part].copy_from_slice(&obs[r * od..r * od + obs_part]);
+            write_one_hot(r % n, &mut rest[obs_part..]);
         }
+        let Some(s0) = record else { return };
         let mut spread = vec![0.0; rows];
         let mut one = vec![0.0; m * d];
         for (r, s) in spread.iter_mut().enumerate() {
@@ -332,15 +378,6 @@ impl EvaGen {
             }
             *s = belief_spread(&one, m, d);
         }
-        let width = out.len() / rows;
-        for (r, row) in out.chunks_exact_mut(width).enumerate() {
-            row[..d].copy_from_slice(&samples[r * d..(r + 1) * d]);
-            let rest = &mut row[d..];
-            let obs_part = rest.len() - n;
-            rest[..obs_part].copy_from_slice(&obs[r * od..r * od + obs_part]);
-            write_one_hot(r % n, &mut rest[obs_part..]);
-        }
-        let Some(s0) = record else { return };
         let envs = rows / n;
         let sd = state.len() / envs;
         let targets = match &mut self.fused {
@@ -356,7 +393,7 @@ impl EvaGen {
             let k = s0 + r;
             let e = r / n;
             rec.z[k * d..(k + 1) * d].copy_from_slice(&targets[e * d..(e + 1) * d]);
-            rec.belief[k * d..(k + 1) * d].copy_from_slice(&samples[r * d..(r + 1) * d]);
+            rec.belief[k * d..(k + 1) * d].copy_from_slice(&belief[r * d..(r + 1) * d]);
             let (i, reception, heard) = (r % n, &receptions[e], &mut rec.heard);
             heard.obs[k * od..(k + 1) * od].copy_from_slice(&obs[r * od..(r + 1) * od]);
             heard.mix[k * n..(k + 1) * n].copy_from_slice(&reception.mix[i * n..(i + 1) * n]);
@@ -364,6 +401,26 @@ impl EvaGen {
             heard.fraction[k] = reception.fraction[i];
             let agents = &spread[e * n..(e + 1) * n];
             rec.sigma[k] = agents.iter().sum::<f32>() / n as f32;
+        }
+    }
+
+    /// Replaces the DDIM starts `z` (blocks of B rows `[chains·B × d]`) by the beliefs, row r of
+    /// every block conditioned on row r of `cond` `[B × cond_dim]`.
+    fn sample_beliefs(&mut self, z: &mut [f32], cond: &[f32]) {
+        let (d, cw) = (self.c.latent_dim, self.cond_dim());
+        let (rows, b) = (z.len() / d, cond.len() / cw);
+        if rows == 0 {
+            return;
+        }
+        match &mut self.fused {
+            Some(f) => f.ddim.sample(&self.sampler, &self.denoiser, z, cond),
+            None => {
+                let start = Tensor::<2>::from_data(TensorData::new(z.to_vec(), [rows, d]), &self.device);
+                let cond = Tensor::<2>::from_data(TensorData::new(cond.to_vec(), [b, cw]), &self.device)
+                    .repeat_dim(0, rows / b);
+                let beliefs = self.sampler.sample(&self.denoiser.valid(), start, cond);
+                z.copy_from_slice(&host(beliefs.expect("shapes are the learner's own")));
+            }
         }
     }
 
@@ -395,7 +452,9 @@ impl EvaGen {
         let raw = self.rectification_weights(&w);
         let rho = normalised(&raw);
         rollout.weights.copy_from_slice(&rho);
+        // Errors against z standardised as acting saw it, then the moments take this rollout.
         let (belief_error, belief_error_top) = self.belief_errors(&g);
+        self.latents.update(&self.record.z);
         self.replay.push_back(Replayed {
             z: self.record.z.clone(),
             heard: self.record.heard.clone(),
@@ -407,7 +466,7 @@ impl EvaGen {
         let diffusion_loss = self.train_denoiser()?;
         let kl = match self.kinds.messages {
             CibKind::Bottleneck => {
-                let y: Vec<f32> = match self.c.cib_target {
+                let mut y: Vec<f32> = match self.c.cib_target {
                     CibTarget::Value => rollout.values.clone(),
                     CibTarget::Advantage => rollout.advantages.clone(),
                     CibTarget::Critical => {
@@ -415,6 +474,8 @@ impl EvaGen {
                         g.iter().map(|&v| f32::from(u8::from(v >= mean))).collect()
                     }
                 };
+                self.cib_targets.update(&y);
+                self.cib_targets.standardise(&mut y);
                 self.train_messenger(&y)?
             }
             CibKind::Deterministic => 0.0,
@@ -424,7 +485,9 @@ impl EvaGen {
             w: mean(&w),
             rho_raw: mean(&raw),
             rho_min: rho.iter().copied().fold(f32::INFINITY, f32::min),
-            rho_small: rho.iter().filter(|&&r| r < 0.1).count() as f32 / rho.len().max(1) as f32,
+            rho_small: share(&rho, 0.1),
+            rho_tiny: share(&rho, 1e-3),
+            ess: effective_sample_share(&rho),
             sigma: mean(&self.record.sigma),
             kl,
             diffusion_loss,
@@ -453,15 +516,18 @@ impl EvaGen {
         }
     }
 
-    /// Mean ‖ẑ − z‖ over the rollout and over its top-10% samples by `g`.
+    /// Mean RMS error of the acted-on belief against the standardised target latent, over the
+    /// rollout and over its top-10% samples by `g`.
     fn belief_errors(&self, g: &[f32]) -> (f32, f32) {
         let d = self.c.latent_dim;
+        let mut z = self.record.z.clone();
+        self.latents.standardise(&mut z);
         let errors: Vec<f32> = self
             .record
             .belief
             .chunks_exact(d)
-            .zip(self.record.z.chunks_exact(d))
-            .map(|(b, z)| b.iter().zip(z).map(|(b, z)| (b - z) * (b - z)).sum::<f32>().sqrt())
+            .zip(z.chunks_exact(d))
+            .map(|(b, z)| (b.iter().zip(z).map(|(b, z)| (b - z) * (b - z)).sum::<f32>() / d as f32).sqrt())
             .collect();
         let mut sorted = g.to_vec();
         sorted.sort_by(f32::total_cmp);
@@ -470,8 +536,8 @@ impl EvaGen {
         (mean(&errors), mean(&top))
     }
 
-    /// `aux_updates` noise-prediction steps on replay samples drawn ∝ w (Eqs. 13–15); the mean
-    /// loss. Conditions are rebuilt from what each sample heard with the current messenger;
+    /// `aux_updates` noise-prediction steps on replay samples drawn ∝ w (Eqs. 13–15), their
+    /// latents standardised by the current moments; the mean loss. Conditions are rebuilt from what each sample heard with the current messenger;
     /// without the bottleneck the loss also trains the messenger, end to end through the
     /// quantised messages (straight-through), otherwise the messages are constants here.
     fn train_denoiser(&mut self) -> Result<f32, Error> {
@@ -494,12 +560,13 @@ impl EvaGen {
                 batch.noise.extend_from_slice(&h.noise[i * md..(i + 1) * md]);
                 batch.fraction.push(h.fraction[i]);
             }
+            self.latents.standardise(&mut z);
             let (steps, eps) = draw_steps_and_noise(&mut self.rng, b, d, self.c.diffusion_steps);
             let t = |v: Vec<f32>, f: usize| {
                 let rows = v.len() / f;
                 Tensor::<2>::from_data(TensorData::new(v, [rows, f]), &self.train_device)
             };
-            let messages = quantise_straight_through(self.vib.encode(t(team, od)).mean, self.c.msg_bits);
+            let messages = quantise_straight_through(self.vib.encode(t(team, od)).mean, self.bits);
             let messages = if end_to_end { messages } else { messages.detach() };
             let mix = t(batch.mix, n).reshape([b, 1, n]);
             let context = mix.matmul(messages.reshape([b, n, md])).reshape([b, md]) + t(batch.noise, md);
@@ -544,6 +611,11 @@ impl EvaGen {
 
 fn mean(v: &[f32]) -> f32 {
     v.iter().sum::<f32>() / v.len().max(1) as f32
+}
+
+/// Share of `v` below `limit`.
+fn share(v: &[f32], limit: f32) -> f32 {
+    v.iter().filter(|&&x| x < limit).count() as f32 / v.len().max(1) as f32
 }
 
 #[cfg(test)]
@@ -622,6 +694,26 @@ mod tests {
             let (enc2, dec2) = messenger_outputs(&l);
             assert_eq!(enc != enc2, moves, "{algo}: encoder moved = {}", enc != enc2);
             assert_eq!(dec, dec2, "{algo}: the decoder has no part in the diffusion loss");
+        }
+    }
+
+    /// The actor inputs of one evaluation step (no record) on fixed observations, with the
+    /// channel's and the DDIM start's randomness drawn from stream `seed`.
+    fn acting_inputs(l: &mut EvaGen, seed: u64) -> Vec<f32> {
+        let obs: Vec<f32> = (0..2 * 2 * 3).map(|v| (v as f32 * 0.3).sin()).collect();
+        let mut out = vec![0.0; 2 * 2 * (4 + 3 + 2)];
+        l.perceive(&obs, &[0.5; 2 * 4], &mut out, None, &mut EnvRng::seed_from_u64(seed));
+        out
+    }
+
+    #[test]
+    fn the_flow_belief_is_a_function_of_observation_and_context() {
+        let mut l = learner("eva-gen");
+        assert_eq!(l.c.belief, BeliefKind::Flow);
+        assert_eq!(acting_inputs(&mut l, 1), acting_inputs(&mut l, 2));
+        for kind in [BeliefKind::Sample, BeliefKind::Mean] {
+            l.c.belief = kind;
+            assert_ne!(acting_inputs(&mut l, 1), acting_inputs(&mut l, 2), "{kind:?}");
         }
     }
 

@@ -12,6 +12,7 @@ pub mod config;
 pub mod denoiser;
 pub mod fused_acting;
 pub mod latent;
+pub mod moments;
 pub mod learner;
 pub mod rectification;
 pub mod schedule;

@@ -91,12 +91,14 @@ const BONUS_COLUMNS: [&str; 4] =
     ["reward/extrinsic", "reward/novelty", "reward/hindsight", "bonus/keys_seen"];
 
 /// EVA-Gen's per-iteration means (empty for other algorithms).
-const EVA_COLUMNS: [&str; 10] = [
+const EVA_COLUMNS: [&str; 12] = [
     "eva/g",
     "eva/w",
     "eva/rho_raw",
     "eva/rho_min",
     "eva/rho_small",
+    "eva/rho_tiny",
+    "eva/ess",
     "eva/sigma",
     "eva/kl",
     "eva/diffusion_loss",
@@ -124,6 +126,8 @@ pub(super) fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
             e.rho_raw,
             e.rho_min,
             e.rho_small,
+            e.rho_tiny,
+            e.ess,
             e.sigma,
             e.kl,
             e.diffusion_loss,
