@@ -197,6 +197,11 @@ pub struct EvalArgs {
     /// Sample actions from the policy instead of the run's `eval_policy` (greedy by default).
     #[arg(long)]
     sample: bool,
+    /// Change how the trained run perceives, e.g. `--set eva.ddim_steps=1` (only keys that no
+    /// trained network depends on: eva.ddim_steps, eva.belief, eva.drop_prob, eva.noise_std,
+    /// eva.bandwidth_bits, eva.msg_bits).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -205,10 +210,12 @@ pub struct EvalArgs {
 /// Runs `evagen eval`.
 pub fn run_eval(args: &EvalArgs) -> Result<()> {
     let policy = args.sample.then_some(EvalPolicy::Sample);
-    let (env_steps, policy, e) = run::evaluate(&args.run, args.episodes, policy)
+    let (env_steps, policy, e) = run::evaluate(&args.run, args.episodes, policy, &args.set)
         .with_context(|| format!("evaluating {}", args.run.display()))?;
     if args.json {
-        let value = serde_json::json!({ "run": args.run, "env_steps": env_steps, "policy": policy.name(), "eval": e });
+        let value = serde_json::json!({
+            "run": args.run, "env_steps": env_steps, "policy": policy.name(), "set": args.set, "eval": e
+        });
         println!("{}", serde_json::to_string_pretty(&value)?);
     } else {
         println!(
@@ -218,6 +225,9 @@ pub fn run_eval(args: &EvalArgs) -> Result<()> {
             policy.name(),
             if e.episodes == 1 { "" } else { "s" }
         );
+        if !args.set.is_empty() {
+            println!("  with {}", args.set.join(" "));
+        }
         println!("  eval/success_rate  {:.4}", e.success_rate);
         println!("  eval/return        {:.4}", e.mean_return);
         println!("  eval/length        {:.2}", e.mean_length);

@@ -102,6 +102,15 @@ impl Default for PpoConfig {
 /// piece of every fused minibatch).
 pub const MAX_THREADS: usize = 256;
 
+/// Keys a run may change when it resumes: its budget, how it evaluates, what it keeps.
+pub const RESUME_KEYS: [&str; 3] = ["steps", "eval_policy", "keep_checkpoints"];
+
+/// Keys an evaluation of a trained run may change besides [`RESUME_KEYS`]: how EVA-Gen perceives
+/// (its belief summary, DDIM steps K', the channel's losses, noise and bandwidth). None of them
+/// shapes a trained network.
+pub const EVAL_KEYS: [&str; 6] =
+    ["eva.ddim_steps", "eva.belief", "eva.drop_prob", "eva.noise_std", "eva.bandwidth_bits", "eva.msg_bits"];
+
 /// One experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -172,6 +181,14 @@ impl Default for Config {
             eva: EvaConfig::default(),
             mace: MaceConfig::default(),
         }
+    }
+}
+
+/// A config as a TOML table.
+fn table(c: &Config) -> toml::Table {
+    match Value::try_from(c) {
+        Ok(Value::Table(t)) => t,
+        _ => unreachable!("a config serialises to a table"),
     }
 }
 
@@ -264,11 +281,18 @@ impl Config {
     /// Resolves a config from the defaults, TOML files applied in order (a later file's keys
     /// override an earlier one's) and `key=value` overrides, then validates it.
     pub fn resolve(files: &[PathBuf], overrides: &[String]) -> Result<Config, Error> {
-        let defaults = match Value::try_from(Config::default()) {
-            Ok(Value::Table(t)) => t,
-            _ => unreachable!("the default config serialises to a table"),
-        };
-        let mut table = defaults.clone();
+        Config::default().merged(files, overrides)
+    }
+
+    /// This config with `key=value` overrides applied, validated.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Config, Error> {
+        self.merged(&[], overrides)
+    }
+
+    /// `self` with the files' keys, then the overrides, applied; validated.
+    fn merged(&self, files: &[PathBuf], overrides: &[String]) -> Result<Config, Error> {
+        let defaults = table(&Config::default());
+        let mut table = table(self);
         for path in files {
             let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
             let user: toml::Table = text.parse().map_err(|e: toml::de::Error| Error::Parse {
@@ -326,14 +350,16 @@ impl Config {
     /// The dotted keys whose values differ between `self` and `other`, as
     /// `key: <self's value> → <other's value>`, in key order.
     pub fn differences(&self, other: &Config) -> Vec<String> {
-        let table = |c: &Config| match Value::try_from(c) {
-            Ok(Value::Table(t)) => t,
-            _ => unreachable!("a config serialises to a table"),
-        };
+        self.differences_except(other, &[])
+    }
+
+    /// [`Self::differences`] leaving out the keys in `except`.
+    pub fn differences_except(&self, other: &Config, except: &[&str]) -> Vec<String> {
         let (a, b) = (table(self), table(other));
         let mut keys = Vec::new();
         leaf_keys(&a, "", &mut keys);
         keys.into_iter()
+            .filter(|k| !except.contains(&k.as_str()))
             .filter_map(|k| {
                 let (x, y) = (lookup(&a, &k)?, lookup(&b, &k));
                 (Some(x) != y)

@@ -31,11 +31,7 @@ fn steps_to_solve(algo: &str, seed: u64, extra: &[&str], budget: u64) -> Option<
 }
 
 fn check(algo: &str, extra: &[&str]) {
-    check_within(algo, extra, BUDGET);
-}
-
-fn check_within(algo: &str, extra: &[&str], budget: u64) {
-    let results: Vec<Option<u64>> = (0..3).map(|seed| steps_to_solve(algo, seed, extra, budget)).collect();
+    let results: Vec<Option<u64>> = (0..3).map(|seed| steps_to_solve(algo, seed, extra, BUDGET)).collect();
     eprintln!("{algo} {extra:?}: env steps to SR ≥ 0.9 per seed: {results:?}");
     assert!(results.iter().all(Option::is_some), "{algo} {extra:?} failed: {results:?}");
 }
@@ -68,23 +64,20 @@ fn mappo_on_the_autodiff_path_solves_the_corridor() {
     check("mappo", &["fused=false", "network.gru=true", "network.chunk_len=10"]);
 }
 
-/// Measured: 15040, 15360 and 18880 env steps, 4–16× MAPPO's, with a 16-dim latent. At the
-/// default 32 dims seed 0 never held SR ≥ 0.9 within 128 k (seeds 1, 2: 29760, 22720): the actor
-/// acts on a fresh random belief concatenated with its observation, and the noise drowns the
-/// goal flag (issue "EVA-Gen that works as a method", cause 1).
+/// At the defaults (a 32-dim latent, the flow belief, standardised latents). Measured: 6400,
+/// 3840 and 3840 env steps (belief = "mean": never, never, 6080 within 64 k; "sample": never,
+/// 5440, 8640). Before the flow belief and the standardised latents, seed 0 never held SR ≥ 0.9
+/// within 128 k at 32 dims: the actor acted on a fresh random belief whose noise drowned the
+/// goal flag.
 #[test]
 fn eva_gen_solves_the_corridor() {
-    check("eva-gen", &["eva.latent_dim=16", "eva.aux_batch=128"]);
+    check("eva-gen", &["eva.aux_batch=128"]);
 }
 
 /// The actor sees only [ẑ_i, id]: it can only find the goal side through a belief informative
-/// enough to carry the observed goal flag. Measured 20480, 93760 and 17600 env steps, hence
-/// four times the budget.
+/// enough to carry the observed goal flag. Measured: 2880, 4160 and 3200 env steps (before
+/// the flow belief: 20480, 93760 and 17600 with a 16-dim latent).
 #[test]
 fn eva_gen_solves_the_corridor_from_its_belief_alone() {
-    check_within(
-        "eva-gen",
-        &["eva.latent_dim=16", "eva.aux_batch=128", "eva.actor_input=belief"],
-        4 * BUDGET,
-    );
+    check("eva-gen", &["eva.aux_batch=128", "eva.actor_input=belief"]);
 }

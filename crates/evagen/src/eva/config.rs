@@ -110,6 +110,10 @@ pub struct EvaConfig {
     pub rho_min: f64,
     /// Upper clip ρ_max of 1/w (Eq. 22).
     pub rho_max: f64,
+    /// Trains a uniformly sampled twin of the denoiser beside it and logs both denoisers'
+    /// belief errors on the same held-out states (a measurement, see [`super::twin`]; it changes
+    /// nothing else in the run).
+    pub compare_uniform: bool,
     /// Gain λ of the uncertainty gate (Eq. 22), on the scale-free spread σ̄ (≈ 1 for a belief
     /// that knows nothing beyond the latent's marginal, see [`super::rectification`]).
     pub rho_lambda: f64,
@@ -145,6 +149,7 @@ impl Default for EvaConfig {
             belief_samples: 2,
             rho_min: 0.1,
             rho_max: 10.0,
+            compare_uniform: false,
             rho_lambda: 1.0,
         }
     }

@@ -25,11 +25,12 @@ use super::fused_acting::FusedActing;
 use super::latent::{Ema, LatentCritic};
 use super::moments::Moments;
 use super::rectification::{Rectification, belief_spread, effective_sample_share, normalised};
+use super::twin::{UniformTwin, flow_beliefs};
 use super::vib::Vib;
 use super::weighted::{WeightedSampler, sensitivity_weights};
 use crate::checkpoint::{f32_bytes, f32s, pack, unpack};
 use crate::components::write_one_hot;
-use crate::envs::{EnvRng, EnvSpec};
+use crate::envs::{EnvRng, EnvSpec, derive_seed};
 use crate::error::Error;
 use crate::nn::{Init, Net, NetConfig};
 use crate::ppo::Rollout;
@@ -68,6 +69,22 @@ pub struct EvaStats {
     pub belief_error: f32,
     /// Belief error on the samples whose g is in the top 10%.
     pub belief_error_top: f32,
+    /// With `eva.compare_uniform`: flow-belief errors on the same held-out states of the
+    /// value-weighted denoiser and of its uniformly trained twin ([`super::twin`]).
+    pub held_out: Option<HeldOutErrors>,
+}
+
+/// Belief errors (as [`EvaStats::belief_error`]) of two denoisers on the same held-out states.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct HeldOutErrors {
+    /// The run's denoiser (trained ∝ w), all held-out samples.
+    pub weighted: f32,
+    /// The run's denoiser on the held-out samples whose g is in the top 10%.
+    pub weighted_top: f32,
+    /// The uniformly trained twin, all held-out samples.
+    pub uniform: f32,
+    /// The twin on the top-10%-g held-out samples.
+    pub uniform_top: f32,
 }
 
 /// What the channel did to one rollout's samples: each sample's observation `[S × obs_dim]`
@@ -99,6 +116,12 @@ struct Record {
     sigma: Vec<f32>,
 }
 
+/// Held-out samples per iteration on which [`super::twin`]'s comparison runs.
+const HELD_OUT: usize = 2048;
+
+/// Stream of the twin's random draws (derived from the learner's seed).
+const TWIN_STREAM: u64 = 1;
+
 /// Host `f32` values of a tensor.
 fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().convert::<f32>().try_into_vec().expect("f32 tensor")
@@ -115,6 +138,8 @@ pub struct EvaGen {
     train_device: Device,
     denoiser: Denoiser,
     denoiser_optim: ModuleOptimizer,
+    /// The uniformly trained twin, with `eva.compare_uniform`.
+    twin: Option<UniformTwin>,
     vib: Vib,
     vib_optim: ModuleOptimizer,
     target: Ema<Net>,
@@ -155,9 +180,11 @@ impl EvaGen {
         c.check_budget(spec.n_agents)?;
         let cond_dim = spec.obs_dim + Channel::context_dim(c.msg_dim);
         let d = c.latent_dim;
+        let denoiser = Denoiser::new(init, d, cond_dim, &c.diffusion())?;
         Ok(EvaGen {
             actor_dim: c.actor_dim(spec),
-            denoiser: Denoiser::new(init, d, cond_dim, &c.diffusion())?,
+            twin: c.compare_uniform.then(|| UniformTwin::new(&denoiser, derive_seed(seed, TWIN_STREAM))),
+            denoiser,
             denoiser_optim: AdamConfig::new().init(),
             vib: Vib::new(init, spec.obs_dim, 1, &c.vib(network, c.beta))?,
             vib_optim: AdamConfig::new().init(),
@@ -220,6 +247,7 @@ impl EvaGen {
             pack(&replay.iter().map(|r| &r[..]).collect::<Vec<_>>()),
             self.latents.to_bytes(),
             self.cib_targets.to_bytes(),
+            self.twin.as_ref().map_or(Ok(Vec::new()), UniformTwin::to_bytes)?,
         ];
         Ok(pack(&sections.each_ref().map(|s| &s[..])))
     }
@@ -244,11 +272,14 @@ impl EvaGen {
 
     /// Restores the state of [`Self::to_bytes`] into a learner built from the same config.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let [rng, denoiser, denoiser_optim, vib, vib_optim, target, replay, latents, cib_targets] =
+        let [rng, denoiser, denoiser_optim, vib, vib_optim, target, replay, latents, cib_targets, twin] =
             unpack(bytes)?[..]
         else {
-            return Err("expected 9 sections (a checkpoint of this build's EVA-Gen)".into());
+            return Err("expected 10 sections (a checkpoint of this build's EVA-Gen)".into());
         };
+        if let Some(t) = &mut self.twin {
+            t.restore(twin).map_err(|e| format!("uniform twin: {e}"))?;
+        }
         self.latents.restore(latents).map_err(|e| format!("latent moments: {e}"))?;
         self.cib_targets.restore(cib_targets).map_err(|e| format!("CIB target moments: {e}"))?;
         let record = |b: &[u8], what: &str| {
@@ -463,7 +494,9 @@ impl EvaGen {
         if self.replay.len() > self.c.replay_rollouts {
             self.replay.pop_front();
         }
+        let held_out = self.held_out_errors(&g)?;
         let diffusion_loss = self.train_denoiser()?;
+        self.train_twin()?;
         let kl = match self.kinds.messages {
             CibKind::Bottleneck => {
                 let mut y: Vec<f32> = match self.c.cib_target {
@@ -493,6 +526,7 @@ impl EvaGen {
             diffusion_loss,
             belief_error,
             belief_error_top,
+            held_out,
         };
         Ok((w, stats))
     }
@@ -522,56 +556,57 @@ impl EvaGen {
         let d = self.c.latent_dim;
         let mut z = self.record.z.clone();
         self.latents.standardise(&mut z);
-        let errors: Vec<f32> = self
-            .record
-            .belief
-            .chunks_exact(d)
-            .zip(z.chunks_exact(d))
-            .map(|(b, z)| (b.iter().zip(z).map(|(b, z)| (b - z) * (b - z)).sum::<f32>() / d as f32).sqrt())
-            .collect();
-        let mut sorted = g.to_vec();
-        sorted.sort_by(f32::total_cmp);
-        let threshold = sorted[(sorted.len() * 9) / 10];
-        let top: Vec<f32> = errors.iter().zip(g).filter(|&(_, &g)| g >= threshold).map(|(e, _)| *e).collect();
-        (mean(&errors), mean(&top))
+        let errors: Vec<f32> =
+            self.record.belief.chunks_exact(d).zip(z.chunks_exact(d)).map(|(b, z)| rms_distance(b, z)).collect();
+        overall_and_top(&errors, g)
     }
 
-    /// `aux_updates` noise-prediction steps on replay samples drawn ∝ w (Eqs. 13–15), their
-    /// latents standardised by the current moments; the mean loss. Conditions are rebuilt from what each sample heard with the current messenger;
-    /// without the bottleneck the loss also trains the messenger, end to end through the
+    /// The diffusion inputs of replay samples `picks` (indices into the replay's rollouts laid
+    /// end to end): their latents standardised by the current moments `[b × d]` and their
+    /// conditions `[b × cond_dim]`, rebuilt from what each sample heard with the current
+    /// messenger (its quantised messages straight-through, detached unless `end_to_end`).
+    fn replay_batch(&self, picks: &[usize], end_to_end: bool) -> (Tensor<2>, Tensor<2>) {
+        let (n, od, md, d, b) = (self.n, self.obs_dim, self.c.msg_dim, self.c.latent_dim, picks.len());
+        let per = self.replay[0].w.len();
+        let mut batch = Heard::default();
+        let (mut z, mut team) = (Vec::with_capacity(b * d), Vec::with_capacity(b * n * od));
+        for &k in picks {
+            let (r, i) = (&self.replay[k / per], k % per);
+            let h = &r.heard;
+            z.extend_from_slice(&r.z[i * d..(i + 1) * d]);
+            batch.obs.extend_from_slice(&h.obs[i * od..(i + 1) * od]);
+            team.extend_from_slice(&h.obs[(i / n) * n * od..(i / n + 1) * n * od]);
+            batch.mix.extend_from_slice(&h.mix[i * n..(i + 1) * n]);
+            batch.noise.extend_from_slice(&h.noise[i * md..(i + 1) * md]);
+            batch.fraction.push(h.fraction[i]);
+        }
+        self.latents.standardise(&mut z);
+        let t = |v: Vec<f32>, f: usize| {
+            let rows = v.len() / f;
+            Tensor::<2>::from_data(TensorData::new(v, [rows, f]), &self.train_device)
+        };
+        let messages = quantise_straight_through(self.vib.encode(t(team, od)).mean, self.bits);
+        let messages = if end_to_end { messages } else { messages.detach() };
+        let mix = t(batch.mix, n).reshape([b, 1, n]);
+        let context = mix.matmul(messages.reshape([b, n, md])).reshape([b, md]) + t(batch.noise, md);
+        (t(z, d), Tensor::cat(vec![t(batch.obs, od), context, t(batch.fraction, 1)], 1))
+    }
+
+    /// `aux_updates` noise-prediction steps on replay samples drawn ∝ w (Eqs. 13–15); the mean
+    /// loss. Without the bottleneck the loss also trains the messenger, end to end through the
     /// quantised messages (straight-through), otherwise the messages are constants here.
     fn train_denoiser(&mut self) -> Result<f32, Error> {
-        let (n, od, md, d, b) = (self.n, self.obs_dim, self.c.msg_dim, self.c.latent_dim, self.c.aux_batch);
-        let per = self.replay[0].w.len();
+        let (d, b) = (self.c.latent_dim, self.c.aux_batch);
         let all: Vec<f32> = self.replay.iter().flat_map(|r| r.w.iter().copied()).collect();
         let sampler = WeightedSampler::new(&all);
         let end_to_end = self.kinds.messages == CibKind::Deterministic;
         let mut total = 0.0;
         for _ in 0..self.c.aux_updates {
-            let mut batch = Heard::default();
-            let (mut z, mut team) = (Vec::with_capacity(b * d), Vec::with_capacity(b * n * od));
-            for k in sampler.sample_n(b, &mut self.rng) {
-                let (r, i) = (&self.replay[k / per], k % per);
-                let h = &r.heard;
-                z.extend_from_slice(&r.z[i * d..(i + 1) * d]);
-                batch.obs.extend_from_slice(&h.obs[i * od..(i + 1) * od]);
-                team.extend_from_slice(&h.obs[(i / n) * n * od..(i / n + 1) * n * od]);
-                batch.mix.extend_from_slice(&h.mix[i * n..(i + 1) * n]);
-                batch.noise.extend_from_slice(&h.noise[i * md..(i + 1) * md]);
-                batch.fraction.push(h.fraction[i]);
-            }
-            self.latents.standardise(&mut z);
+            let picks = sampler.sample_n(b, &mut self.rng);
+            let (z, cond) = self.replay_batch(&picks, end_to_end);
             let (steps, eps) = draw_steps_and_noise(&mut self.rng, b, d, self.c.diffusion_steps);
-            let t = |v: Vec<f32>, f: usize| {
-                let rows = v.len() / f;
-                Tensor::<2>::from_data(TensorData::new(v, [rows, f]), &self.train_device)
-            };
-            let messages = quantise_straight_through(self.vib.encode(t(team, od)).mean, self.bits);
-            let messages = if end_to_end { messages } else { messages.detach() };
-            let mix = t(batch.mix, n).reshape([b, 1, n]);
-            let context = mix.matmul(messages.reshape([b, n, md])).reshape([b, md]) + t(batch.noise, md);
-            let cond = Tensor::cat(vec![t(batch.obs, od), context, t(batch.fraction, 1)], 1);
-            let loss = noise_prediction_loss(&self.denoiser, t(z, d), cond, &steps, t(eps, d))?;
+            let eps = Tensor::<2>::from_data(TensorData::new(eps, [b, d]), &self.train_device);
+            let loss = noise_prediction_loss(&self.denoiser, z, cond, &steps, eps)?;
             total += loss.clone().into_scalar::<f32>();
             let mut grads = loss.backward();
             let denoiser_grads = GradientsParams::from_module(&mut grads, &self.denoiser);
@@ -582,6 +617,44 @@ impl EvaGen {
             }
         }
         Ok(total / self.c.aux_updates as f32)
+    }
+
+    /// With the twin: the flow-belief errors of the denoiser and of the twin on up to
+    /// [`HELD_OUT`] evenly spaced samples of the newest replay rollout (this iteration's, which
+    /// neither has trained on), overall and on those whose g (`g`, per rollout sample) is in the
+    /// top 10%.
+    fn held_out_errors(&self, g: &[f32]) -> Result<Option<HeldOutErrors>, Error> {
+        let Some(twin) = &self.twin else { return Ok(None) };
+        let d = self.c.latent_dim;
+        let per = g.len();
+        let count = per.min(HELD_OUT);
+        let rows: Vec<usize> = (0..count).map(|k| k * per / count).collect();
+        let offset = (self.replay.len() - 1) * per;
+        let picks: Vec<usize> = rows.iter().map(|i| offset + i).collect();
+        let (z, cond) = self.replay_batch(&picks, false);
+        let z = host(z);
+        let g: Vec<f32> = rows.iter().map(|&i| g[i]).collect();
+        let errors = |beliefs: Vec<f32>| -> Vec<f32> {
+            beliefs.chunks_exact(d).zip(z.chunks_exact(d)).map(|(b, z)| rms_distance(b, z)).collect()
+        };
+        let weighted = errors(flow_beliefs(&self.sampler, &self.denoiser, cond.clone())?);
+        let uniform = errors(flow_beliefs(&self.sampler, &twin.denoiser, cond)?);
+        let (w, w_top) = overall_and_top(&weighted, &g);
+        let (u, u_top) = overall_and_top(&uniform, &g);
+        Ok(Some(HeldOutErrors { weighted: w, weighted_top: w_top, uniform: u, uniform_top: u_top }))
+    }
+
+    /// With the twin: as many diffusion steps as the denoiser's, on uniform replay samples.
+    fn train_twin(&mut self) -> Result<(), Error> {
+        let Some(mut twin) = self.twin.take() else { return Ok(()) };
+        let len = self.replay.len() * self.replay[0].w.len();
+        for _ in 0..self.c.aux_updates {
+            let picks = twin.picks(self.c.aux_batch, len);
+            let (z, cond) = self.replay_batch(&picks, false);
+            twin.train_step(z, cond, self.c.aux_lr, self.c.diffusion_steps)?;
+        }
+        self.twin = Some(twin);
+        Ok(())
     }
 
     /// `aux_updates` CIB steps (Eq. 19) on uniform rollout samples with targets `y`; the mean
@@ -611,6 +684,20 @@ impl EvaGen {
 
 fn mean(v: &[f32]) -> f32 {
     v.iter().sum::<f32>() / v.len().max(1) as f32
+}
+
+/// Root mean square over dimensions of `a − b`.
+fn rms_distance(a: &[f32], b: &[f32]) -> f32 {
+    (a.iter().zip(b).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() / a.len().max(1) as f32).sqrt()
+}
+
+/// Mean of `errors` overall and over the samples whose `g` is in the top 10%.
+fn overall_and_top(errors: &[f32], g: &[f32]) -> (f32, f32) {
+    let mut sorted = g.to_vec();
+    sorted.sort_by(f32::total_cmp);
+    let threshold = sorted[(sorted.len() * 9) / 10];
+    let top: Vec<f32> = errors.iter().zip(g).filter(|&(_, &g)| g >= threshold).map(|(e, _)| *e).collect();
+    (mean(errors), mean(&top))
 }
 
 /// Share of `v` below `limit`.

@@ -16,6 +16,7 @@ pub mod moments;
 pub mod learner;
 pub mod rectification;
 pub mod schedule;
+pub mod twin;
 pub mod sensitivity;
 pub mod vib;
 pub mod weighted;

@@ -91,7 +91,7 @@ const BONUS_COLUMNS: [&str; 4] =
     ["reward/extrinsic", "reward/novelty", "reward/hindsight", "bonus/keys_seen"];
 
 /// EVA-Gen's per-iteration means (empty for other algorithms).
-const EVA_COLUMNS: [&str; 12] = [
+const EVA_COLUMNS: [&str; 16] = [
     "eva/g",
     "eva/w",
     "eva/rho_raw",
@@ -104,6 +104,10 @@ const EVA_COLUMNS: [&str; 12] = [
     "eva/diffusion_loss",
     "eva/belief_error",
     "eva/belief_error_top10",
+    "eva/heldout_error",
+    "eva/heldout_error_top10",
+    "eva/heldout_error_uniform",
+    "eva/heldout_error_uniform_top10",
 ];
 
 pub(super) fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
@@ -120,22 +124,27 @@ pub(super) fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
     let l = &s.losses;
     row.extend([l.policy, l.value, l.entropy, l.approx_kl, l.clip_frac, l.grad_norm].map(|v| v.to_string()));
     let eva = s.eva.map(|e| {
+        let h = e.held_out;
         [
-            e.g,
-            e.w,
-            e.rho_raw,
-            e.rho_min,
-            e.rho_small,
-            e.rho_tiny,
-            e.ess,
-            e.sigma,
-            e.kl,
-            e.diffusion_loss,
-            e.belief_error,
-            e.belief_error_top,
+            Some(e.g),
+            Some(e.w),
+            Some(e.rho_raw),
+            Some(e.rho_min),
+            Some(e.rho_small),
+            Some(e.rho_tiny),
+            Some(e.ess),
+            Some(e.sigma),
+            Some(e.kl),
+            Some(e.diffusion_loss),
+            Some(e.belief_error),
+            Some(e.belief_error_top),
+            h.map(|h| h.weighted),
+            h.map(|h| h.weighted_top),
+            h.map(|h| h.uniform),
+            h.map(|h| h.uniform_top),
         ]
     });
-    row.extend((0..EVA_COLUMNS.len()).map(|k| opt(eva.map(|e| e[k]))));
+    row.extend((0..EVA_COLUMNS.len()).map(|k| opt(eva.and_then(|e| e[k]))));
     let bonus = s.bonus.map(|b| [b.extrinsic, b.novelty, b.hindsight, b.keys_seen]);
     row.extend((0..BONUS_COLUMNS.len()).map(|k| opt(bonus.map(|b| b[k]))));
     row

@@ -24,7 +24,7 @@ use logs::{
     append_jsonl, append_row, eval_header, eval_row, train_header, train_row, truncate_csv, truncate_jsonl,
 };
 
-use crate::config::{Config, EvalPolicy};
+use crate::config::{Config, EVAL_KEYS, EvalPolicy, RESUME_KEYS};
 use crate::error::Error;
 use crate::nn::kernels::gemm;
 use crate::trainer::{EpisodeSummary, IterStats, Timing, Trainer, registry_factory};
@@ -288,7 +288,7 @@ pub fn resume(
     }
     let lock = lock(dir)?;
     let ckpt = latest_checkpoint(dir)?;
-    let trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env))?;
+    let trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env), &RESUME_KEYS)?;
     let done = trainer.env_steps();
     if config.steps <= done {
         let reason = if steps.is_some() {
@@ -319,13 +319,26 @@ pub fn resume(
 }
 
 /// Evaluation of the newest checkpoint of the run in `dir`, acting by `policy` (default: the
-/// run's `eval_policy`): its env steps, the policy used and the summary.
+/// run's `eval_policy`) and with `key=value` `overrides` of [`EVAL_KEYS`] (e.g.
+/// `eva.ddim_steps=1`): its env steps, the policy used and the summary.
 pub fn evaluate(
     dir: &Path,
     episodes: Option<usize>,
     policy: Option<EvalPolicy>,
+    overrides: &[String],
 ) -> Result<(u64, EvalPolicy, EpisodeSummary), Error> {
-    let mut config = read_run_config(dir)?;
+    let trained = read_run_config(dir)?;
+    let mut config = trained.with_overrides(overrides)?;
+    if let Some(changed) = trained.differences_except(&config, &EVAL_KEYS).first() {
+        return Err(Error::InvalidValue {
+            key: changed.split(':').next().unwrap_or_default().into(),
+            value: changed.clone(),
+            reason: format!(
+                "cannot change at evaluation: it shapes what the run trained (keys that can: {})",
+                EVAL_KEYS.join(", ")
+            ),
+        });
+    }
     config.eval_policy = policy.unwrap_or(config.eval_policy);
     let episodes = episodes.unwrap_or(config.eval_episodes);
     if episodes == 0 {
@@ -336,7 +349,8 @@ pub fn evaluate(
         });
     }
     let ckpt = latest_checkpoint(dir)?;
-    let mut trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env))?;
+    let may_change: Vec<&str> = RESUME_KEYS.iter().chain(&EVAL_KEYS).copied().collect();
+    let mut trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env), &may_change)?;
     Ok((trainer.env_steps(), config.eval_policy, trainer.evaluate(episodes)?))
 }
 

@@ -55,22 +55,24 @@ impl Trainer {
     }
 
     /// Restores a learner from a checkpoint. The checkpoint's config must equal `config` in
-    /// everything but `steps` (the budget may be extended), `eval_policy` and
-    /// `keep_checkpoints`; the envs restart from the seeds of
-    /// the checkpoint's env-step count.
-    pub fn load(path: &std::path::Path, config: &Config, factory: EnvFactory) -> Result<Trainer, Error> {
+    /// everything but the keys of `may_change` (a resume passes [`crate::config::RESUME_KEYS`],
+    /// an evaluation also [`crate::config::EVAL_KEYS`]); the envs restart from the seeds of the
+    /// checkpoint's env-step count.
+    pub fn load(
+        path: &std::path::Path,
+        config: &Config,
+        factory: EnvFactory,
+        may_change: &[&str],
+    ) -> Result<Trainer, Error> {
         let bad = |reason: String| Error::Checkpoint { path: path.to_path_buf(), reason };
         let parts = checkpoint::read(path)?;
         let header: Header =
             serde_json::from_slice(&parts.header).map_err(|e| bad(format!("unreadable header: {e}")))?;
-        let mut saved = header.config.clone();
-        saved.steps = config.steps;
-        saved.eval_policy = config.eval_policy;
-        saved.keep_checkpoints = config.keep_checkpoints;
-        if &saved != config {
+        let differences = header.config.differences_except(config, may_change);
+        if !differences.is_empty() {
             return Err(bad(format!(
                 "it was written by a run with a different config (checkpoint → run):\n  {}",
-                saved.differences(config).join("\n  ")
+                differences.join("\n  ")
             )));
         }
         let mut t = Self::build(config.clone(), factory, header.env_steps)?;
