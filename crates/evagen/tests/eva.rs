@@ -25,6 +25,12 @@ fn messages_over_the_bit_budget_are_a_config_error() {
     }
     let c = config("eva-gen", &["eva.msg_dim=8", "eva.msg_bits=8", "eva.bandwidth_bits=128"]);
     assert!(Trainer::new(c, common::corridor(false)).is_ok());
+    // msg_bits = 0 takes what B leaves: 64 bits for 2 agents × 8 dims are 4 bits each, 8 bits
+    // not even one.
+    assert_eq!(config("eva-gen", &["eva.bandwidth_bits=64"]).eva.bits_per_dim(2), 4);
+    let c = config("eva-gen", &["eva.msg_dim=8", "eva.bandwidth_bits=8"]);
+    let err = Trainer::new(c, common::corridor(false)).err().expect("no bit per dim").to_string();
+    assert!(err.contains("eva.bandwidth_bits") && err.contains("less than one bit"), "{err}");
 }
 
 #[test]
@@ -41,18 +47,22 @@ fn rho_is_one_without_rsr_and_varies_with_it() {
     assert!(weights("eva-gen-wo-rsr").iter().all(|&r| r == 1.0));
 }
 
-/// Kill an EVA-Gen run after its first checkpoint and resume it: the logs must be exactly
-/// those of the uninterrupted run (denoiser, messenger, EMA target, their optimizers, the
-/// replay and the learner's stream all come back), for every recipe.
-#[test]
-fn eva_gen_runs_resume_exactly_from_a_checkpoint() {
-    use evagen::run::{self, RunOptions, Silent};
-    let opts = RunOptions {
+fn run_options() -> evagen::run::RunOptions {
+    evagen::run::RunOptions {
         command: "test".into(),
         stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
-    };
+    }
+}
+
+/// Kill an EVA-Gen run after its first checkpoint and resume it: the logs must be exactly
+/// those of the uninterrupted run (denoiser, messenger, EMA target, their optimizers, the
+/// replay, the running moments, the uniform twin and the learner's stream all come back).
+#[test]
+fn eva_gen_runs_resume_exactly_from_a_checkpoint() {
+    use evagen::run::{self, Silent};
+    let opts = run_options();
     let read = |p: std::path::PathBuf| std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{p:?}: {e}"));
-    for algo in ["eva-gen", "eva-gen-wo-cib"] {
+    for (algo, extra) in [("eva-gen", "eva.compare_uniform=true"), ("eva-gen-wo-cib", "eva.belief=mean")] {
         let mut c = config(
             algo,
             &[
@@ -61,6 +71,7 @@ fn eva_gen_runs_resume_exactly_from_a_checkpoint() {
                 "eval_episodes=2",
                 "checkpoint_interval=80",
                 "eva.drop_prob=0.3",
+                extra,
             ],
         );
         c.env = "pass/CRB".into();
@@ -80,16 +91,12 @@ fn eva_gen_runs_resume_exactly_from_a_checkpoint() {
 
 #[test]
 fn train_csv_logs_the_eva_means_every_iteration() {
-    use evagen::run::{self, RunOptions, Silent};
+    use evagen::run::{self, Silent};
     let mut c = config("eva-gen", &["eval_interval=40", "eval_episodes=2", "checkpoint_interval=40"]);
     c.env = "pass/CRB".into();
     let dir = std::env::temp_dir().join(format!("evagen-eva-run-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let opts = RunOptions {
-        command: "test".into(),
-        stop: std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
-    };
-    let out = run::train(c, &dir, &opts, &mut Silent).unwrap();
+    let out = run::train(c, &dir, &run_options(), &mut Silent).unwrap();
     let text = std::fs::read_to_string(out.dir.join("train.csv")).unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
     let mut lines = text.lines();
@@ -103,6 +110,8 @@ fn train_csv_logs_the_eva_means_every_iteration() {
         ("eva/rho_raw", 0.0, 10.0),
         ("eva/rho_min", 0.0, 1.0),
         ("eva/rho_small", 0.0, 1.0),
+        ("eva/rho_tiny", 0.0, 1.0),
+        ("eva/ess", 1e-6, 1.0 + 1e-6),
         ("eva/sigma", 0.0, f32::INFINITY),
         ("eva/kl", 0.0, f32::INFINITY),
         ("eva/diffusion_loss", 1e-6, f32::INFINITY),
@@ -158,4 +167,56 @@ fn every_eva_recipe_and_cib_target_trains_with_finite_stats() {
         }
         assert!(t.evaluate(2).unwrap().success_rate.is_finite());
     }
+}
+
+/// The twin is a measurement: a run with it logs the same training and evaluation as one without
+/// it, plus its held-out columns (which a run without it leaves empty).
+#[test]
+fn the_uniform_twin_changes_nothing_but_its_own_columns() {
+    use evagen::run::{self, Silent};
+    let root = std::env::temp_dir().join(format!("evagen-eva-twin-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let logs = |twin: bool, dir: &str| {
+        let mut c = config("eva-gen", &["steps=120", "eval_interval=40", "eval_episodes=2"]);
+        c.eva.compare_uniform = twin;
+        let out = run::train(c, &root.join(dir), &run_options(), &mut Silent).unwrap();
+        let read = |f: &str| std::fs::read_to_string(out.dir.join(f)).unwrap();
+        (read("train.csv"), read("eval.csv"))
+    };
+    let ((with_train, with_eval), (without_train, without_eval)) = (logs(true, "a"), logs(false, "b"));
+    std::fs::remove_dir_all(&root).unwrap();
+    assert_eq!(with_eval, without_eval);
+    let header: Vec<&str> = with_train.lines().next().unwrap().split(',').collect();
+    let twin_columns: Vec<usize> =
+        (0..header.len()).filter(|&k| header[k].starts_with("eva/heldout_error")).collect();
+    assert_eq!(twin_columns.len(), 4, "{header:?}");
+    for (a, b) in with_train.lines().zip(without_train.lines()).skip(1) {
+        let (a, b): (Vec<&str>, Vec<&str>) = (a.split(',').collect(), b.split(',').collect());
+        for k in 0..header.len() {
+            if twin_columns.contains(&k) {
+                let v: f32 = a[k].parse().unwrap_or_else(|e| panic!("{} = {:?}: {e}", header[k], a[k]));
+                assert!(v.is_finite() && v > 0.0 && b[k].is_empty(), "{}: {} vs {:?}", header[k], v, b[k]);
+            } else {
+                assert_eq!(a[k], b[k], "{} differs with the twin", header[k]);
+            }
+        }
+    }
+}
+
+/// `evagen eval --set`: keys of how a trained run perceives may change, a key that shapes its
+/// networks may not (the error names it).
+#[test]
+fn evaluation_takes_eval_time_keys_and_refuses_the_others() {
+    use evagen::run::{self, Silent};
+    let dir = std::env::temp_dir().join(format!("evagen-eva-eval-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let c = config("eva-gen", &["eval_interval=40", "eval_episodes=2"]);
+    let out = run::train(c, &dir, &run_options(), &mut Silent).unwrap();
+    let set = |keys: &[&str]| keys.iter().map(|k| k.to_string()).collect::<Vec<_>>();
+    let keys = ["eva.ddim_steps=1", "eva.belief=mean", "eva.drop_prob=0.5", "eva.bandwidth_bits=16"];
+    let (steps, _, e) = run::evaluate(&out.dir, Some(2), None, &set(&keys)).unwrap();
+    assert_eq!((steps, e.episodes), (80, 2));
+    let err = run::evaluate(&out.dir, Some(2), None, &set(&["eva.latent_dim=4"])).unwrap_err().to_string();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(err.contains("eva.latent_dim") && err.contains("cannot change at evaluation"), "{err}");
 }
