@@ -18,32 +18,16 @@ workers=${5:-2}
 out=${OUT:-runs/eva_gen_gridworld}
 bin=${BIN:-target/release/evagen}
 
-jobs=()
-for seed in $seeds; do
-  for env in $envs; do
-    for algo in $algos; do
-      jobs+=("$env $algo $seed")
-    done
-  done
-done
-
-run() {
-  read -r env algo seed <<<"$1"
-  dir="$out/$env/$algo/seed$seed"
-  if [ -f "$dir/summary.json" ] && grep -q '"status": "completed"' "$dir/summary.json"; then
-    return
-  fi
+source "$(dirname "$0")/grid_pool.sh"
+launch() {
+  local env=$1 algo=$2 seed=$3 configs
   case $algo in
     mappo) configs=(--config configs/ppo_gridworld.toml) ;;
     eva-gen) configs=(--config configs/eva_gen.toml --config configs/ppo_gridworld.toml --set eva.compare_uniform=true) ;;
     *) configs=(--config configs/eva_gen.toml --config configs/ppo_gridworld.toml) ;;
   esac
-  if [ -d "$dir/checkpoints" ]; then
-    "$bin" train --resume "$dir" --steps "$steps"
-  else
-    "$bin" train "${configs[@]}" --env "$env" --algo "$algo" --seed "$seed" --steps "$steps" --out "$out"
-  fi
+  "$bin" train "${configs[@]}" --env "$env" --algo "$algo" --seed "$seed" --steps "$steps" --out "$out"
 }
-export -f run
+export -f launch
 export out steps bin
-printf '%s\n' "${jobs[@]}" | xargs -P "$workers" -I{} bash -c 'run "$@" > /dev/null 2>&1' _ {}
+grid_pool "$envs" "$algos" "$seeds" "$workers"

@@ -16,28 +16,10 @@ workers=${5:-2}
 out=${OUT:-runs/mace_gridworld}
 bin=${BIN:-target/release/evagen}
 
-jobs=()
-for env in $envs; do
-  for seed in $seeds; do
-    for algo in $algos; do
-      jobs+=("$env $algo $seed")
-    done
-  done
-done
-
-run() {
-  read -r env algo seed <<<"$1"
-  dir="$out/$env/$algo/seed$seed"
-  if [ -f "$dir/summary.json" ] && grep -q '"status": "completed"' "$dir/summary.json"; then
-    return
-  fi
-  if [ -d "$dir/checkpoints" ]; then
-    "$bin" train --resume "$dir" --steps "$steps"
-  else
-    "$bin" train --config configs/mace.toml --env "$env" --algo "$algo" --seed "$seed" \
-      --set steps="$steps" --out "$out"
-  fi
+source "$(dirname "$0")/grid_pool.sh"
+launch() {
+  "$bin" train --config configs/mace.toml --env "$1" --algo "$2" --seed "$3" --set steps="$steps" --out "$out"
 }
-export -f run
+export -f launch
 export out steps bin
-printf '%s\n' "${jobs[@]}" | xargs -P "$workers" -I{} bash -c 'run "$@" > /dev/null 2>&1' _ {}
+grid_pool "$envs" "$algos" "$seeds" "$workers"

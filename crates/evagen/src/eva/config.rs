@@ -188,7 +188,12 @@ impl EvaConfig {
             self.rho_min,
             "must satisfy 0 < rho_min <= rho_max < inf",
         )?;
-        check(self.msg_bits <= 16, "eva.msg_bits", self.msg_bits, "must lie in 0..=16 (0: as many as B allows)")?;
+        check(
+            self.msg_bits <= 16,
+            "eva.msg_bits",
+            self.msg_bits,
+            "must lie in 0..=16 (0: as many as B allows)",
+        )?;
         check(self.rho_lambda > 0.0, "eva.rho_lambda", self.rho_lambda, "must be > 0")
     }
 
@@ -206,13 +211,13 @@ impl EvaConfig {
     /// `eva.bandwidth_bits` that names the numbers.
     pub fn check_budget(&self, n_agents: usize) -> Result<(), Error> {
         let bits = self.bits_per_dim(n_agents);
-        super::channel::check_budget(n_agents, self.msg_dim, bits, self.bandwidth_bits).map_err(
-            |reason| Error::InvalidValue {
+        super::channel::check_budget(n_agents, self.msg_dim, bits, self.bandwidth_bits).map_err(|reason| {
+            Error::InvalidValue {
                 key: "eva.bandwidth_bits".into(),
                 value: self.bandwidth_bits.to_string(),
                 reason,
-            },
-        )
+            }
+        })
     }
 
     /// Width of one agent's actor input: [ẑ_i, o_i, one-hot id] or [ẑ_i, one-hot id].

@@ -556,8 +556,13 @@ impl EvaGen {
         let d = self.c.latent_dim;
         let mut z = self.record.z.clone();
         self.latents.standardise(&mut z);
-        let errors: Vec<f32> =
-            self.record.belief.chunks_exact(d).zip(z.chunks_exact(d)).map(|(b, z)| rms_distance(b, z)).collect();
+        let errors: Vec<f32> = self
+            .record
+            .belief
+            .chunks_exact(d)
+            .zip(z.chunks_exact(d))
+            .map(|(b, z)| rms_distance(b, z))
+            .collect();
         overall_and_top(&errors, g)
     }
 

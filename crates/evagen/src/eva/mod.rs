@@ -12,12 +12,12 @@ pub mod config;
 pub mod denoiser;
 pub mod fused_acting;
 pub mod latent;
-pub mod moments;
 pub mod learner;
+pub mod moments;
 pub mod rectification;
 pub mod schedule;
-pub mod twin;
 pub mod sensitivity;
+pub mod twin;
 pub mod vib;
 pub mod weighted;
 

@@ -79,21 +79,20 @@ impl Moments {
 
     /// The state, exactly (little-endian `f64`s: count, means, sums of squares).
     pub fn to_bytes(&self) -> Vec<u8> {
-        std::iter::once(&self.count)
-            .chain(&self.mean)
-            .chain(&self.m2)
-            .flat_map(|v| v.to_le_bytes())
-            .collect()
+        std::iter::once(&self.count).chain(&self.mean).chain(&self.m2).flat_map(|v| v.to_le_bytes()).collect()
     }
 
     /// Restores [`Self::to_bytes`] into moments of the same dimension.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), String> {
         let d = self.dim();
         if bytes.len() != 8 * (1 + 2 * d) {
-            return Err(format!("{} bytes of running moments, expected {} for {d} dims", bytes.len(), 8 * (1 + 2 * d)));
+            return Err(format!(
+                "{} bytes of running moments, expected {} for {d} dims",
+                bytes.len(),
+                8 * (1 + 2 * d)
+            ));
         }
-        let mut values =
-            bytes.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")));
+        let mut values = bytes.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")));
         self.count = values.next().expect("count");
         self.mean = values.by_ref().take(d).collect();
         self.m2 = values.collect();

@@ -66,7 +66,8 @@ pub fn belief_spread(samples: &[f32], m: usize, d: usize) -> f32 {
 /// Kish's effective sample size of weights `rho`, as a share of their number:
 /// (Σρ)² / (N Σρ²), 1 for equal weights and 1/N when one sample carries all the weight.
 pub fn effective_sample_share(rho: &[f32]) -> f32 {
-    let (sum, sq) = rho.iter().fold((0.0f64, 0.0f64), |(s, q), &r| (s + f64::from(r), q + f64::from(r).powi(2)));
+    let (sum, sq) =
+        rho.iter().fold((0.0f64, 0.0f64), |(s, q), &r| (s + f64::from(r), q + f64::from(r).powi(2)));
     if sq <= 0.0 { 0.0 } else { (sum * sum / (rho.len() as f64 * sq)) as f32 }
 }
 

@@ -29,7 +29,11 @@ pub struct UniformTwin {
 impl UniformTwin {
     /// A copy of `denoiser` (before it trained), drawing from a stream seeded by `seed`.
     pub fn new(denoiser: &Denoiser, seed: u64) -> Self {
-        UniformTwin { denoiser: denoiser.clone(), optim: AdamConfig::new().init(), rng: EnvRng::seed_from_u64(seed) }
+        UniformTwin {
+            denoiser: denoiser.clone(),
+            optim: AdamConfig::new().init(),
+            rng: EnvRng::seed_from_u64(seed),
+        }
     }
 
     /// `count` indices drawn uniformly from `0..len`.
@@ -62,9 +66,15 @@ impl UniformTwin {
         let [net, optim, rng] = unpack(bytes)?[..] else {
             return Err("expected 3 sections".into());
         };
-        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(net.to_vec())).map_err(|e| e.to_string())?;
-        self.denoiser = self.denoiser.clone().try_load_record(record).map_err(|e| format!("does not fit: {e}"))?;
-        self.optim = self.optim.clone().from_bytes(Bytes::from_bytes_vec(optim.to_vec())).map_err(|e| e.to_string())?;
+        let record =
+            ModuleRecord::from_bytes(Bytes::from_bytes_vec(net.to_vec())).map_err(|e| e.to_string())?;
+        self.denoiser =
+            self.denoiser.clone().try_load_record(record).map_err(|e| format!("does not fit: {e}"))?;
+        self.optim = self
+            .optim
+            .clone()
+            .from_bytes(Bytes::from_bytes_vec(optim.to_vec()))
+            .map_err(|e| e.to_string())?;
         self.rng = serde_json::from_slice(rng).map_err(|e| e.to_string())?;
         Ok(())
     }
