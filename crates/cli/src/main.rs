@@ -2,6 +2,7 @@
 
 mod bench;
 mod envs;
+mod plot;
 mod render;
 mod report;
 mod train;
@@ -37,6 +38,8 @@ enum Command {
     Bench(BenchCommand),
     /// Render one episode of an environment as an animated GIF.
     Render(render::RenderArgs),
+    /// Evaluation curves of runs (mean over seeds, 95% band) as a PNG or SVG.
+    Plot(plot::PlotArgs),
     /// Markdown table over finished runs: every seed, mean ± std, AUC, steps to a success rate.
     Report(report::ReportArgs),
     /// Train an algorithm on an environment (or resume a run).
@@ -75,6 +78,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench(BenchCommand::Env(args)) => done(bench::run_env(&args)),
         Command::Render(args) => done(render::run(&args)),
         Command::Report(args) => done(report::run(&args)),
+        Command::Plot(args) => done(plot::run(&args)),
         Command::Train(args) => train::run_train(&args).map(|status| match status {
             Status::Completed => ExitCode::SUCCESS,
             Status::Interrupted => ExitCode::from(130),

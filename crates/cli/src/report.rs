@@ -124,7 +124,9 @@ fn mean_std(values: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-fn find_summaries(dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Result<()> {
+/// Every `summary.json` under `dir` (recursively, in path order; a run directory's own
+/// subdirectories are not searched).
+pub(crate) fn find_summaries(dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Result<()> {
     let summary = dir.join("summary.json");
     if summary.is_file() {
         out.push(summary);
@@ -140,12 +142,28 @@ fn find_summaries(dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
+/// A run directory's `summary.json`.
+fn summary(dir: &Path) -> anyhow::Result<serde_json::Value> {
     let text = std::fs::read_to_string(dir.join("summary.json"))
         .with_context(|| format!("reading {}/summary.json", dir.display()))?;
-    let s: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("parsing {}/summary.json", dir.display()))?;
-    let field = |k: &str| s.get(k).with_context(|| format!("{}/summary.json has no `{k}`", dir.display()));
+    serde_json::from_str(&text).with_context(|| format!("parsing {}/summary.json", dir.display()))
+}
+
+/// A summary's field `k`, or an error naming the run and the field.
+fn field<'a>(s: &'a serde_json::Value, dir: &Path, k: &str) -> anyhow::Result<&'a serde_json::Value> {
+    s.get(k).with_context(|| format!("{}/summary.json has no `{k}`", dir.display()))
+}
+
+/// A run's env and algorithm label, from its summary.
+pub(crate) fn read_label(dir: &Path) -> anyhow::Result<(String, String)> {
+    let s = summary(dir)?;
+    let text = |k: &str| field(&s, dir, k).map(|v| v.as_str().unwrap_or_default().to_string());
+    Ok((text("env")?, text("algo")?))
+}
+
+fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
+    let s = summary(dir)?;
+    let field = |k: &str| field(&s, dir, k);
     let curve = read_eval_curve(dir)?;
     let env_steps = field("env_steps")?.as_u64().unwrap_or(0);
     let (final_sr, final_return) =

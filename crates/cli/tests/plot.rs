@@ -1,0 +1,55 @@
+//! `evagen plot` on fixture runs: a PNG of the asked size with the curves drawn in it, an SVG
+//! with the legend, and clear refusals of a bad output name or an empty directory.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// A run directory with a summary and an evaluation curve of success rates `sr`, every 100 k.
+fn fixture_run(dir: &Path, algo: &str, seed: u64, sr: &[f32]) {
+    std::fs::create_dir_all(dir).unwrap();
+    let summary = format!(r#"{{"env": "pass/PFS", "algo": "{algo}", "seed": {seed}, "status": "completed", "env_steps": 1000000}}"#);
+    std::fs::write(dir.join("summary.json"), summary).unwrap();
+    let mut csv = String::from("env_steps,eval/episodes,eval/success_rate,eval/return,eval/length\n");
+    for (k, s) in sr.iter().enumerate() {
+        csv += &format!("{},32,{s},{},30\n", k * 100_000, 100.0 * s);
+    }
+    std::fs::write(dir.join("eval.csv"), csv).unwrap();
+}
+
+fn plot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_evagen")).arg("plot").args(args).output().expect("evagen runs")
+}
+
+#[test]
+fn plots_fixture_runs_to_png_and_svg_and_refuses_bad_input() {
+    let root = std::env::temp_dir().join(format!("evagen-cli-plot-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let runs = root.join("runs");
+    fixture_run(&runs.join("pass/PFS/mappo/seed0"), "mappo", 0, &[0.0, 0.5, 1.0, 1.0]);
+    fixture_run(&runs.join("pass/PFS/mappo/seed1"), "mappo", 1, &[0.0, 0.2, 0.8, 1.0]);
+    fixture_run(&runs.join("pass/PFS/eva-gen/seed0"), "eva-gen", 0, &[0.0, 0.0, 0.3, 0.9]);
+    let (png, svg) = (root.join("curves.png"), root.join("curves.svg"));
+    let runs_arg = runs.to_str().unwrap();
+
+    let out = plot(&[runs_arg, "--out", png.to_str().unwrap(), "--width", "640", "--height", "400"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("2 curves from 3 runs"));
+    let image = image::open(&png).expect("a readable PNG").to_rgb8();
+    assert_eq!(image.dimensions(), (640, 400));
+    // Two series colours besides the white background, black text and grey grid: the plot
+    // area is not blank.
+    let coloured = image.pixels().filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 60).count();
+    assert!(coloured > 500, "only {coloured} coloured pixels");
+
+    let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--metric", "return"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.contains("pass/PFS mappo (2 seeds)") && text.contains("evaluation return"));
+
+    let out = plot(&[runs_arg, "--out", root.join("x.jpg").to_str().unwrap()]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains(".png or an .svg"));
+    std::fs::create_dir_all(root.join("empty")).unwrap();
+    let out = plot(&[root.join("empty").to_str().unwrap(), "--out", png.to_str().unwrap()]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("no run directories"));
+    std::fs::remove_dir_all(&root).unwrap();
+}
