@@ -111,7 +111,10 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
             Metric::Success => 100.0 * f64::from(p.success_rate),
             Metric::Return => f64::from(p.mean_return),
         };
-        groups.entry((env, algo)).or_default().push(curve.iter().map(|p| (p.env_steps as f64, value(p))).collect());
+        groups
+            .entry((env, algo))
+            .or_default()
+            .push(curve.iter().map(|p| (p.env_steps as f64, value(p))).collect());
     }
     let range = match args.metric {
         Metric::Success => (0.0, 100.0),
@@ -137,11 +140,22 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
         draw(SVGBackend::new(&args.out, (w, h)).into_drawing_area(), &bands, &title, args.metric)?;
     } else {
         let mut pixels = vec![0u8; (w * h * 3) as usize];
-        draw(BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area(), &bands, &title, args.metric)?;
+        draw(
+            BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area(),
+            &bands,
+            &title,
+            args.metric,
+        )?;
         let image = image::RgbImage::from_raw(w, h, pixels).expect("the buffer has w × h pixels");
         image.save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     }
-    println!("{}: {} curve{} from {} runs", args.out.display(), bands.len(), if bands.len() == 1 { "" } else { "s" }, summaries.len());
+    println!(
+        "{}: {} curve{} from {} runs",
+        args.out.display(),
+        bands.len(),
+        if bands.len() == 1 { "" } else { "s" },
+        summaries.len()
+    );
     Ok(())
 }
 
@@ -181,7 +195,14 @@ where
             Metric::Success => "evaluation success rate, %",
             Metric::Return => "evaluation return",
         })
-        .x_label_formatter(&|x| if *x >= 1e6 { format!("{:.1}M", x / 1e6) } else { format!("{:.0}k", x / 1e3) })
+        .x_label_formatter(&|x| {
+            if *x >= 1e6 { format!("{:.1}M", x / 1e6) } else { format!("{:.0}k", x / 1e3) }
+        })
+        .y_label_formatter(&|y| match metric {
+            Metric::Success => format!("{y:.0}"),
+            Metric::Return => format!("{y:.1}"),
+        })
+        .light_line_style(WHITE.mix(0.0))
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(fail)?;
@@ -223,7 +244,11 @@ mod tests {
         let five: Vec<Vec<(f64, f64)>> = [1.0, 2.0, 3.0, 4.0, 5.0].iter().map(|&v| vec![(0.0, v)]).collect();
         let p = band("y".into(), &five, (f64::NEG_INFINITY, f64::INFINITY)).points[0];
         let half = 2.776 * (2.5f64 / 5.0).sqrt();
-        assert!((p.1 - 3.0).abs() < 1e-12 && (p.2 - (3.0 - half)).abs() < 1e-12 && (p.3 - (3.0 + half)).abs() < 1e-12);
+        assert!(
+            (p.1 - 3.0).abs() < 1e-12
+                && (p.2 - (3.0 - half)).abs() < 1e-12
+                && (p.3 - (3.0 + half)).abs() < 1e-12
+        );
         // One seed: no band.
         assert_eq!(band("z".into(), &five[..1], (0.0, 100.0)).points, vec![(0.0, 1.0, 1.0, 1.0)]);
     }

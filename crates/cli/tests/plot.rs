@@ -7,7 +7,9 @@ use std::process::{Command, Output};
 /// A run directory with a summary and an evaluation curve of success rates `sr`, every 100 k.
 fn fixture_run(dir: &Path, algo: &str, seed: u64, sr: &[f32]) {
     std::fs::create_dir_all(dir).unwrap();
-    let summary = format!(r#"{{"env": "pass/PFS", "algo": "{algo}", "seed": {seed}, "status": "completed", "env_steps": 1000000}}"#);
+    let summary = format!(
+        r#"{{"env": "pass/PFS", "algo": "{algo}", "seed": {seed}, "status": "completed", "env_steps": 1000000}}"#
+    );
     std::fs::write(dir.join("summary.json"), summary).unwrap();
     let mut csv = String::from("env_steps,eval/episodes,eval/success_rate,eval/return,eval/length\n");
     for (k, s) in sr.iter().enumerate() {
@@ -38,13 +40,18 @@ fn plots_fixture_runs_to_png_and_svg_and_refuses_bad_input() {
     assert_eq!(image.dimensions(), (640, 400));
     // Two series colours besides the white background, black text and grey grid: the plot
     // area is not blank.
-    let coloured = image.pixels().filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 60).count();
+    let coloured =
+        image.pixels().filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 60).count();
     assert!(coloured > 500, "only {coloured} coloured pixels");
 
     let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--metric", "return"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = std::fs::read_to_string(&svg).unwrap();
-    assert!(text.starts_with("<svg") && text.contains("pass/PFS mappo (2 seeds)") && text.contains("evaluation return"));
+    assert!(
+        text.starts_with("<svg")
+            && text.contains("pass/PFS mappo (2 seeds)")
+            && text.contains("evaluation return")
+    );
 
     let out = plot(&[runs_arg, "--out", root.join("x.jpg").to_str().unwrap()]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains(".png or an .svg"));
