@@ -54,6 +54,9 @@ pub struct PlotArgs {
     title: Option<String>,
 }
 
+/// One run's evaluation curve: (env steps, value) per evaluation.
+type Curve = Vec<(f64, f64)>;
+
 /// One group's curve: at each evaluation, (env steps, mean, band low, band high).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Band {
@@ -66,7 +69,7 @@ pub struct Band {
 /// The mean over `curves` (one per seed, each `(env steps, value)` at the same evaluations) and
 /// its 95% t-interval at each evaluation the curves share, clamped to `range`; one curve gives
 /// no band (low = high = the value).
-pub fn band(label: String, curves: &[Vec<(f64, f64)>], range: (f64, f64)) -> Band {
+pub fn band(label: String, curves: &[Curve], range: (f64, f64)) -> Band {
     let len = curves.iter().map(Vec::len).min().unwrap_or(0);
     let n = curves.len() as f64;
     let points = (0..len)
@@ -102,7 +105,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     if summaries.is_empty() {
         bail!("no run directories (with summary.json) under {:?}", args.dirs);
     }
-    let mut groups: BTreeMap<(String, String), Vec<Vec<(f64, f64)>>> = BTreeMap::new();
+    let mut groups: BTreeMap<(String, String), Vec<Curve>> = BTreeMap::new();
     for path in &summaries {
         let dir = path.parent().expect("a file has a parent");
         let (env, algo) = read_label(dir)?;
@@ -241,7 +244,7 @@ mod tests {
         let b = band("x".into(), &curves, (0.0, 100.0));
         assert_eq!(b.points, vec![(0.0, 30.0, 0.0, 100.0), (10.0, 50.0, 50.0, 50.0)]);
         // Five seeds, unclamped: t(4) = 2.776.
-        let five: Vec<Vec<(f64, f64)>> = [1.0, 2.0, 3.0, 4.0, 5.0].iter().map(|&v| vec![(0.0, v)]).collect();
+        let five: Vec<Curve> = [1.0, 2.0, 3.0, 4.0, 5.0].iter().map(|&v| vec![(0.0, v)]).collect();
         let p = band("y".into(), &five, (f64::NEG_INFINITY, f64::INFINITY)).points[0];
         let half = 2.776 * (2.5f64 / 5.0).sqrt();
         assert!(
