@@ -68,8 +68,11 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
         let dir = path.parent().expect("a file has a parent");
         let mut row = read_run(dir, args.threshold)?;
         if args.sampled {
-            let (_, _, e) = evagen::run::evaluate(dir, None, Some(evagen::EvalPolicy::Sample), &[])
-                .with_context(|| format!("evaluating {}", dir.display()))?;
+            let (_, _, e) = evagen::run::evaluate(
+                dir,
+                &evagen::run::EvalOptions { policy: Some(evagen::EvalPolicy::Sample), ..Default::default() },
+            )
+            .with_context(|| format!("evaluating {}", dir.display()))?;
             row.sampled = Some((f64::from(e.success_rate), f64::from(e.mean_return)));
         }
         groups.entry((row.env.clone(), row.algo.clone())).or_default().push(row);

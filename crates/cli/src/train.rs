@@ -202,6 +202,9 @@ pub struct EvalArgs {
     /// eva.bandwidth_bits, eva.msg_bits).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+    /// The checkpoint to evaluate, by its env steps (default: the newest).
+    #[arg(long, value_name = "STEP")]
+    checkpoint: Option<u64>,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -209,9 +212,14 @@ pub struct EvalArgs {
 
 /// Runs `evagen eval`.
 pub fn run_eval(args: &EvalArgs) -> Result<()> {
-    let policy = args.sample.then_some(EvalPolicy::Sample);
-    let (env_steps, policy, e) = run::evaluate(&args.run, args.episodes, policy, &args.set)
-        .with_context(|| format!("evaluating {}", args.run.display()))?;
+    let opts = run::EvalOptions {
+        episodes: args.episodes,
+        policy: args.sample.then_some(EvalPolicy::Sample),
+        overrides: args.set.clone(),
+        checkpoint: args.checkpoint,
+    };
+    let (env_steps, policy, e) =
+        run::evaluate(&args.run, &opts).with_context(|| format!("evaluating {}", args.run.display()))?;
     if args.json {
         let value = serde_json::json!({
             "run": args.run, "env_steps": env_steps, "policy": policy.name(), "set": args.set, "eval": e

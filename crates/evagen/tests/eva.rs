@@ -203,8 +203,9 @@ fn the_uniform_twin_changes_nothing_but_its_own_columns() {
     }
 }
 
-/// `evagen eval --set`: keys of how a trained run perceives may change, a key that shapes its
-/// networks may not (the error names it).
+/// `evagen eval --set` and `--checkpoint`: keys of how a trained run perceives may change, a
+/// key that shapes its networks may not (the error names it); any checkpoint can be chosen by
+/// its step.
 #[test]
 fn evaluation_takes_eval_time_keys_and_refuses_the_others() {
     use evagen::run::{self, Silent};
@@ -212,11 +213,20 @@ fn evaluation_takes_eval_time_keys_and_refuses_the_others() {
     let _ = std::fs::remove_dir_all(&dir);
     let c = config("eva-gen", &["eval_interval=40", "eval_episodes=2"]);
     let out = run::train(c, &dir, &run_options(), &mut Silent).unwrap();
-    let set = |keys: &[&str]| keys.iter().map(|k| k.to_string()).collect::<Vec<_>>();
+    let opts = |keys: &[&str], checkpoint: Option<u64>| run::EvalOptions {
+        episodes: Some(2),
+        overrides: keys.iter().map(|k| k.to_string()).collect(),
+        checkpoint,
+        ..Default::default()
+    };
     let keys = ["eva.ddim_steps=1", "eva.belief=mean", "eva.drop_prob=0.5", "eva.bandwidth_bits=16"];
-    let (steps, _, e) = run::evaluate(&out.dir, Some(2), None, &set(&keys)).unwrap();
+    let (steps, _, e) = run::evaluate(&out.dir, &opts(&keys, None)).unwrap();
     assert_eq!((steps, e.episodes), (80, 2));
-    let err = run::evaluate(&out.dir, Some(2), None, &set(&["eva.latent_dim=4"])).unwrap_err().to_string();
-    std::fs::remove_dir_all(&dir).unwrap();
+    let err = run::evaluate(&out.dir, &opts(&["eva.latent_dim=4"], None)).unwrap_err().to_string();
     assert!(err.contains("eva.latent_dim") && err.contains("cannot change at evaluation"), "{err}");
+    // An earlier checkpoint by its step; a step without one names those there are.
+    assert_eq!(run::evaluate(&out.dir, &opts(&[], Some(0))).unwrap().0, 0);
+    let err = run::evaluate(&out.dir, &opts(&[], Some(40))).unwrap_err().to_string();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(err.contains("no checkpoint at that step") && err.contains("0, 80"), "{err}");
 }

@@ -111,7 +111,7 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     }
 
     // Evaluating the finished run reproduces its last evaluation.
-    let (steps, policy, e) = run::evaluate(&ra.dir, None, None, &[]).unwrap();
+    let (steps, policy, e) = run::evaluate(&ra.dir, &run::EvalOptions::default()).unwrap();
     assert_eq!((steps, policy), (600, EvalPolicy::Greedy));
     let last = run::read_eval_curve(&ra.dir).unwrap().pop().unwrap();
     assert_eq!((e.success_rate, e.mean_return), (last.success_rate, last.mean_return));
@@ -238,7 +238,9 @@ fn interrupt_checkpoints_and_resume_finishes_and_bad_checkpoints_are_refused() {
     std::fs::write(&ckpt, bytes).unwrap();
     let err = run::resume(&out.dir, Some(900), &opts(), &mut Silent).unwrap_err().to_string();
     assert!(err.contains("checksum"), "{err}");
-    let err = run::evaluate(&out.dir, Some(1), None, &[]).unwrap_err().to_string();
+    let err = run::evaluate(&out.dir, &run::EvalOptions { episodes: Some(1), ..Default::default() })
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("checksum"), "{err}");
 
     // Not a run directory.

@@ -205,6 +205,39 @@ pub fn latest_checkpoint(dir: &Path) -> Result<PathBuf, Error> {
     checkpoints(dir)?.pop().ok_or_else(|| Error::NotARun(dir.to_path_buf()))
 }
 
+/// The checkpoint of a run directory at `env_steps`, or its newest with `None`; a step with no
+/// checkpoint is an error listing the steps that have one.
+pub fn checkpoint_at(dir: &Path, env_steps: Option<u64>) -> Result<PathBuf, Error> {
+    let Some(step) = env_steps else { return latest_checkpoint(dir) };
+    let path = checkpoint_path(dir, step);
+    if path.is_file() {
+        return Ok(path);
+    }
+    let steps: Vec<String> = checkpoints(dir)?
+        .iter()
+        .filter_map(|p| p.file_stem()?.to_str()?.strip_prefix("step")?.parse::<u64>().ok())
+        .map(|s| s.to_string())
+        .collect();
+    Err(Error::InvalidValue {
+        key: "checkpoint".into(),
+        value: step.to_string(),
+        reason: format!("{} has no checkpoint at that step; it has: {}", dir.display(), steps.join(", ")),
+    })
+}
+
+/// How [`evaluate`] evaluates a trained run (every field optional).
+#[derive(Debug, Clone, Default)]
+pub struct EvalOptions {
+    /// Episodes (default: the run's `eval_episodes`).
+    pub episodes: Option<usize>,
+    /// How to act (default: the run's `eval_policy`).
+    pub policy: Option<EvalPolicy>,
+    /// `key=value` overrides of [`EVAL_KEYS`], e.g. `eva.ddim_steps=1`.
+    pub overrides: Vec<String>,
+    /// The checkpoint's env steps (default: the newest).
+    pub checkpoint: Option<u64>,
+}
+
 fn read_run_config(dir: &Path) -> Result<Config, Error> {
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(|_| Error::NotARun(dir.to_path_buf()))?;
@@ -318,17 +351,11 @@ pub fn resume(
     drive(trainer, dir.to_path_buf(), opts, observer, lock)
 }
 
-/// Evaluation of the newest checkpoint of the run in `dir`, acting by `policy` (default: the
-/// run's `eval_policy`) and with `key=value` `overrides` of [`EVAL_KEYS`] (e.g.
-/// `eva.ddim_steps=1`): its env steps, the policy used and the summary.
-pub fn evaluate(
-    dir: &Path,
-    episodes: Option<usize>,
-    policy: Option<EvalPolicy>,
-    overrides: &[String],
-) -> Result<(u64, EvalPolicy, EpisodeSummary), Error> {
+/// Evaluation of a checkpoint of the run in `dir` as `opts` say: its env steps, the policy used
+/// and the summary.
+pub fn evaluate(dir: &Path, opts: &EvalOptions) -> Result<(u64, EvalPolicy, EpisodeSummary), Error> {
     let trained = read_run_config(dir)?;
-    let mut config = trained.with_overrides(overrides)?;
+    let mut config = trained.with_overrides(&opts.overrides)?;
     if let Some(changed) = trained.differences_except(&config, &EVAL_KEYS).first() {
         return Err(Error::InvalidValue {
             key: changed.split(':').next().unwrap_or_default().into(),
@@ -339,8 +366,8 @@ pub fn evaluate(
             ),
         });
     }
-    config.eval_policy = policy.unwrap_or(config.eval_policy);
-    let episodes = episodes.unwrap_or(config.eval_episodes);
+    config.eval_policy = opts.policy.unwrap_or(config.eval_policy);
+    let episodes = opts.episodes.unwrap_or(config.eval_episodes);
     if episodes == 0 {
         return Err(Error::InvalidValue {
             key: "episodes".into(),
@@ -348,7 +375,7 @@ pub fn evaluate(
             reason: "must be at least 1".into(),
         });
     }
-    let ckpt = latest_checkpoint(dir)?;
+    let ckpt = checkpoint_at(dir, opts.checkpoint)?;
     let may_change: Vec<&str> = RESUME_KEYS.iter().chain(&EVAL_KEYS).copied().collect();
     let mut trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env), &may_change)?;
     Ok((trainer.env_steps(), config.eval_policy, trainer.evaluate(episodes)?))
