@@ -9,27 +9,26 @@
 //! are read in units of the latent's own spread (comparable across runs and ablations whose
 //! critics differ). The actor acts on [`BeliefKind`]'s summary of q(ẑ | o, c).
 
+mod perceive;
+mod state;
+
 use std::collections::VecDeque;
 
-use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
-use super::channel::{Channel, Reception, quantise, quantise_straight_through};
-use super::config::{BeliefKind, CibTarget, EvaConfig};
+use super::channel::{Channel, quantise_straight_through};
+use super::config::{CibTarget, EvaConfig};
 use super::denoiser::{DdimSampler, Denoiser, draw_steps_and_noise, noise_prediction_loss};
 use super::fused_acting::FusedActing;
 use super::latent::{Ema, LatentCritic};
 use super::moments::Moments;
-use super::rectification::{Rectification, belief_spread, effective_sample_share, normalised};
+use super::rectification::{Rectification, effective_sample_share, normalised};
 use super::twin::{UniformTwin, flow_beliefs};
 use super::vib::Vib;
 use super::weighted::{WeightedSampler, sensitivity_weights};
-use crate::checkpoint::{f32_bytes, f32s, pack, unpack};
-use crate::components::write_one_hot;
 use crate::envs::{EnvRng, EnvSpec, derive_seed};
 use crate::error::Error;
 use crate::nn::{Init, Net, NetConfig};
@@ -222,36 +221,6 @@ impl EvaGen {
         })
     }
 
-    /// The learner's state for a checkpoint: its random stream, denoiser and messenger with
-    /// their optimizers, the EMA target encoder, the diffusion replay and the running moments
-    /// of z and y.
-    pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
-        let record = |r: ModuleRecord| r.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
-        let optim = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
-        let replay: Vec<Vec<u8>> = self
-            .replay
-            .iter()
-            .map(|r| {
-                let h = &r.heard;
-                let fields = [&r.z, &h.obs, &h.mix, &h.noise, &h.fraction, &r.w].map(|v| f32_bytes(v));
-                pack(&fields.each_ref().map(|f| &f[..]))
-            })
-            .collect();
-        let sections = [
-            serde_json::to_vec(&self.rng).map_err(|e| e.to_string())?,
-            record(self.denoiser.clone().into_record())?,
-            optim(&self.denoiser_optim)?,
-            record(self.vib.clone().into_record())?,
-            optim(&self.vib_optim)?,
-            record(self.target.target().clone().into_record())?,
-            pack(&replay.iter().map(|r| &r[..]).collect::<Vec<_>>()),
-            self.latents.to_bytes(),
-            self.cib_targets.to_bytes(),
-            self.twin.as_ref().map_or(Ok(Vec::new()), UniformTwin::to_bytes)?,
-        ];
-        Ok(pack(&sections.each_ref().map(|s| &s[..])))
-    }
-
     /// Width of one agent's actor input ([`EvaConfig::actor_dim`]).
     pub fn actor_dim(&self) -> usize {
         self.actor_dim
@@ -270,62 +239,6 @@ impl EvaGen {
         }
     }
 
-    /// Restores the state of [`Self::to_bytes`] into a learner built from the same config.
-    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let [rng, denoiser, denoiser_optim, vib, vib_optim, target, replay, latents, cib_targets, twin] =
-            unpack(bytes)?[..]
-        else {
-            return Err("expected 10 sections (a checkpoint of this build's EVA-Gen)".into());
-        };
-        if let Some(t) = &mut self.twin {
-            t.restore(twin).map_err(|e| format!("uniform twin: {e}"))?;
-        }
-        self.latents.restore(latents).map_err(|e| format!("latent moments: {e}"))?;
-        self.cib_targets.restore(cib_targets).map_err(|e| format!("CIB target moments: {e}"))?;
-        let record = |b: &[u8], what: &str| {
-            ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
-        };
-        let fits =
-            |what: &'static str| move |e: burn::store::RecordError| format!("{what} does not fit: {e}");
-        let optim = |o: &ModuleOptimizer, b: &[u8], what: &str| {
-            o.clone().from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
-        };
-        self.rng = serde_json::from_slice(rng).map_err(|e| format!("random stream: {e}"))?;
-        self.denoiser =
-            self.denoiser.clone().try_load_record(record(denoiser, "denoiser")?).map_err(fits("denoiser"))?;
-        self.denoiser_optim = optim(&self.denoiser_optim, denoiser_optim, "denoiser optimizer")?;
-        self.networks_changed();
-        self.vib = self.vib.clone().try_load_record(record(vib, "messenger")?).map_err(fits("messenger"))?;
-        self.vib_optim = optim(&self.vib_optim, vib_optim, "messenger optimizer")?;
-        let target = self
-            .target
-            .target()
-            .clone()
-            .try_load_record(record(target, "target encoder")?)
-            .map_err(fits("target encoder"))?;
-        self.target.set_target(target);
-        let r = &self.record;
-        let want = [
-            r.z.len(),
-            r.heard.obs.len(),
-            r.heard.mix.len(),
-            r.heard.noise.len(),
-            r.sigma.len(),
-            r.sigma.len(),
-        ];
-        self.replay.clear();
-        for rollout in unpack(replay)? {
-            let fields = unpack(rollout)?.into_iter().map(f32s).collect::<Result<Vec<_>, _>>()?;
-            let lens: Vec<usize> = fields.iter().map(Vec::len).collect();
-            if lens != want {
-                return Err(format!("replay rollout of sizes {lens:?}, this config has {want:?}"));
-            }
-            let [z, obs, mix, noise, fraction, w] = <[Vec<f32>; 6]>::try_from(fields).expect("six fields");
-            self.replay.push_back(Replayed { z, heard: Heard { obs, mix, noise, fraction }, w });
-        }
-        Ok(())
-    }
-
     /// The DDIM sampler's matmul FLOPs per decision, one agent's belief sample (C_comp).
     pub fn flops_per_decision(&self) -> u64 {
         self.sampler.flops_per_decision(&self.denoiser)
@@ -333,126 +246,6 @@ impl EvaGen {
 
     fn cond_dim(&self) -> usize {
         self.obs_dim + Channel::context_dim(self.c.msg_dim)
-    }
-
-    /// Perception for observations `obs [E × N × obs_dim]` and states `state [E × state_dim]`:
-    /// writes the actor inputs `[E × N × actor_dim]`. With `record = Some(s)` the targets,
-    /// conditions, beliefs and spreads are kept as rollout samples `s..s + E·N`. Channel losses
-    /// and the DDIM start noise are drawn from `rng`.
-    pub fn perceive(
-        &mut self,
-        obs: &[f32],
-        state: &[f32],
-        out: &mut [f32],
-        record: Option<usize>,
-        rng: &mut EnvRng,
-    ) {
-        let (n, od, md, d, m) =
-            (self.n, self.obs_dim, self.c.msg_dim, self.c.latent_dim, self.c.belief_samples);
-        let rows = obs.len() / od;
-        let cd = Channel::context_dim(md);
-        if let Some(f) = &mut self.fused {
-            f.refresh(&self.vib, &self.denoiser, self.target.target());
-        }
-        let means = match &mut self.fused {
-            Some(f) => f.message_means(obs, md),
-            None => {
-                let obs_t = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, od]), &self.device);
-                host(self.vib.valid().encode(obs_t).mean)
-            }
-        };
-        let messages: Vec<f32> = means.into_iter().map(|x| quantise(x, self.bits)).collect();
-        let mut contexts = vec![0.0; rows * cd];
-        let mut receptions = Vec::with_capacity(rows / n);
-        for (msg, ctx) in messages.chunks_exact(n * md).zip(contexts.chunks_exact_mut(n * cd)) {
-            let mut r = Reception::new(n, md);
-            self.channel.transmit(rng, &mut r);
-            r.aggregate(msg, ctx);
-            receptions.push(r);
-        }
-        let cw = self.cond_dim();
-        let mut cond = Vec::with_capacity(rows * cw);
-        for r in 0..rows {
-            cond.extend_from_slice(&obs[r * od..(r + 1) * od]);
-            cond.extend_from_slice(&contexts[r * cd..(r + 1) * cd]);
-        }
-        // DDIM chains, each a block of `rows` rows: with the flow belief first one from z_K = 0,
-        // then the M random ones, drawn while training (for σ̄) or when the belief is made of them.
-        let flow = self.c.belief == BeliefKind::Flow;
-        let fixed = usize::from(flow);
-        let random = if flow && record.is_none() { 0 } else { m };
-        let mut z = vec![0.0; (fixed + random) * rows * d];
-        z[fixed * rows * d..].iter_mut().for_each(|v| *v = rng.sample(StandardNormal));
-        self.sample_beliefs(&mut z, &cond);
-        let (start_at_zero, samples) = z.split_at(fixed * rows * d);
-        let belief: Vec<f32> = match self.c.belief {
-            BeliefKind::Flow => start_at_zero.to_vec(),
-            BeliefKind::Mean => (0..rows * d)
-                .map(|k| (0..m).map(|s| samples[s * rows * d + k]).sum::<f32>() / m as f32)
-                .collect(),
-            BeliefKind::Sample => samples[..rows * d].to_vec(),
-        };
-        let width = out.len() / rows;
-        for (r, row) in out.chunks_exact_mut(width).enumerate() {
-            row[..d].copy_from_slice(&belief[r * d..(r + 1) * d]);
-            let rest = &mut row[d..];
-            let obs_part = rest.len() - n;
-            rest[..obs_part].copy_from_slice(&obs[r * od..r * od + obs_part]);
-            write_one_hot(r % n, &mut rest[obs_part..]);
-        }
-        let Some(s0) = record else { return };
-        let mut spread = vec![0.0; rows];
-        let mut one = vec![0.0; m * d];
-        for (r, s) in spread.iter_mut().enumerate() {
-            for k in 0..m {
-                one[k * d..(k + 1) * d].copy_from_slice(&samples[(k * rows + r) * d..(k * rows + r + 1) * d]);
-            }
-            *s = belief_spread(&one, m, d);
-        }
-        let envs = rows / n;
-        let sd = state.len() / envs;
-        let targets = match &mut self.fused {
-            Some(f) => f.target_latents(state),
-            None => {
-                let states =
-                    Tensor::<2>::from_data(TensorData::new(state.to_vec(), [envs, sd]), &self.device);
-                host(self.target.target().forward_rows(states))
-            }
-        };
-        let rec = &mut self.record;
-        for r in 0..rows {
-            let k = s0 + r;
-            let e = r / n;
-            rec.z[k * d..(k + 1) * d].copy_from_slice(&targets[e * d..(e + 1) * d]);
-            rec.belief[k * d..(k + 1) * d].copy_from_slice(&belief[r * d..(r + 1) * d]);
-            let (i, reception, heard) = (r % n, &receptions[e], &mut rec.heard);
-            heard.obs[k * od..(k + 1) * od].copy_from_slice(&obs[r * od..(r + 1) * od]);
-            heard.mix[k * n..(k + 1) * n].copy_from_slice(&reception.mix[i * n..(i + 1) * n]);
-            heard.noise[k * md..(k + 1) * md].copy_from_slice(&reception.noise[i * md..(i + 1) * md]);
-            heard.fraction[k] = reception.fraction[i];
-            let agents = &spread[e * n..(e + 1) * n];
-            rec.sigma[k] = agents.iter().sum::<f32>() / n as f32;
-        }
-    }
-
-    /// Replaces the DDIM starts `z` (blocks of B rows `[chains·B × d]`) by the beliefs, row r of
-    /// every block conditioned on row r of `cond` `[B × cond_dim]`.
-    fn sample_beliefs(&mut self, z: &mut [f32], cond: &[f32]) {
-        let (d, cw) = (self.c.latent_dim, self.cond_dim());
-        let (rows, b) = (z.len() / d, cond.len() / cw);
-        if rows == 0 {
-            return;
-        }
-        match &mut self.fused {
-            Some(f) => f.ddim.sample(&self.sampler, &self.denoiser, z, cond),
-            None => {
-                let start = Tensor::<2>::from_data(TensorData::new(z.to_vec(), [rows, d]), &self.device);
-                let cond = Tensor::<2>::from_data(TensorData::new(cond.to_vec(), [b, cw]), &self.device)
-                    .repeat_dim(0, rows / b);
-                let beliefs = self.sampler.sample(&self.denoiser.valid(), start, cond);
-                z.copy_from_slice(&host(beliefs.expect("shapes are the learner's own")));
-            }
-        }
     }
 
     /// Moves the target encoder towards the critic's online φ (one EMA step).
@@ -713,6 +506,7 @@ fn share(v: &[f32], limit: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eva::config::BeliefKind;
     use crate::recipe::Recipe;
 
     /// The learner of recipe `algo` for 2 agents with 3-wide observations and 4-wide states.
