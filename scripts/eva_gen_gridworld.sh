@@ -7,7 +7,8 @@
 # core), skipping finished ones.
 # Usage: scripts/eva_gen_gridworld.sh [STEPS [SEEDS [ENVS [ALGOS [WORKERS]]]]]
 #   defaults: 1000000 "0 1 2 3 4" "pass/PFS" "eva-gen eva-gen-wo-bf eva-gen-wo-cib eva-gen-wo-rsr mappo" 2;
-#   OUT defaults to runs/eva_gen_gridworld, BIN to target/release/evagen.
+#   OUT defaults to runs/eva_gen_gridworld, BIN to target/release/evagen; EXTRA holds further
+#   train arguments for every run (e.g. EXTRA="--set eva.ppo_sampling=uniform" with its own OUT).
 # Summarise with: evagen report --sampled $OUT/<task>/<preset>
 set -euo pipefail
 steps=${1:-1000000}
@@ -26,8 +27,10 @@ launch() {
     eva-gen) configs=(--config configs/eva_gen.toml --config configs/ppo_gridworld.toml --set eva.compare_uniform=true) ;;
     *) configs=(--config configs/eva_gen.toml --config configs/ppo_gridworld.toml) ;;
   esac
-  "$bin" train "${configs[@]}" --env "$env" --algo "$algo" --seed "$seed" --steps "$steps" --out "$out"
+  # shellcheck disable=SC2086
+  "$bin" train "${configs[@]}" $extra --env "$env" --algo "$algo" --seed "$seed" --steps "$steps" --out "$out"
 }
 export -f launch
-export out steps bin
+extra=${EXTRA:-}
+export out steps bin extra
 grid_pool "$envs" "$algos" "$seeds" "$workers"

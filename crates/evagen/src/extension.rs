@@ -160,7 +160,7 @@ impl Extension for EvaGen {
             });
         };
         let (w, stats) = self.learn(&critic.valid(), rollout)?;
-        Ok(AfterAdvantages { sampling: Some(w), eva: Some(stats) })
+        Ok(AfterAdvantages { sampling: w, eva: Some(stats) })
     }
 
     fn after_optimizer_step(&mut self, model: &ActorCritic) -> Result<(), Error> {

@@ -48,6 +48,17 @@ pub enum BeliefKind {
     Sample,
 }
 
+/// How EVA-Gen draws the PPO minibatches from a rollout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PpoSampling {
+    /// ∝ w(z), the value-biased D_val of Eq. 23, with ρ's 1/w undoing the bias.
+    Value,
+    /// Every sample once, as PPO shuffles; w then weights the diffusion replay only and ρ
+    /// keeps only the uncertainty gate.
+    Uniform,
+}
+
 /// EVA-Gen hyperparameters (docs/method.md §4.1–4.3 and their decisions).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -74,6 +85,8 @@ pub struct EvaConfig {
     pub aux_batch: usize,
     /// Adam learning rate of the denoiser and the messenger.
     pub aux_lr: f64,
+    /// How the PPO minibatches are drawn.
+    pub ppo_sampling: PpoSampling,
     /// Lower clip of g / mean g (Eq. 12); 1/ρ_max by default, so that ρ's clip of 1/w never
     /// cuts (the rectification exactly undoes the value-weighted sampling, up to the gate).
     pub w_min: f64,
@@ -133,6 +146,7 @@ impl Default for EvaConfig {
             aux_updates: 8,
             aux_batch: 256,
             aux_lr: 1e-3,
+            ppo_sampling: PpoSampling::Value,
             w_min: 0.1,
             w_max: 10.0,
             alpha: 1.0,

@@ -20,7 +20,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
 use super::channel::{Channel, quantise_straight_through};
-use super::config::{CibTarget, EvaConfig};
+use super::config::{CibTarget, EvaConfig, PpoSampling};
 use super::denoiser::{DdimSampler, Denoiser, draw_steps_and_noise, noise_prediction_loss};
 use super::fused_acting::FusedActing;
 use super::latent::{Ema, LatentCritic};
@@ -257,12 +257,13 @@ impl EvaGen {
     /// Learning from a rollout whose advantages are computed and whose critic inputs are the
     /// states: g(z) for z = φ(s) of `critic`, w (≡ 1 for w/o BF), ρ written to
     /// `rollout.weights` (≡ 1 for w/o RSR), the rollout into the replay, then the denoiser's
-    /// and messenger's updates. Returns w (the PPO sampling weights) and the stats.
+    /// and messenger's updates. Returns the PPO minibatches' sampling weights (w, or `None`
+    /// with `eva.ppo_sampling = "uniform"`) and the stats.
     pub fn learn(
         &mut self,
         critic: &LatentCritic,
         rollout: &mut Rollout,
-    ) -> Result<(Vec<f32>, EvaStats), Error> {
+    ) -> Result<(Option<Vec<f32>>, EvaStats), Error> {
         // The denoiser and the messenger train below.
         self.networks_changed();
         let dims = rollout.dims;
@@ -273,7 +274,7 @@ impl EvaGen {
         );
         let g = critic.sensitivity(critic.encode(states));
         let w = self.sampling_weights(&g);
-        let raw = self.rectification_weights(&w);
+        let (ppo_w, raw) = self.ppo_weights(&w);
         let rho = normalised(&raw);
         rollout.weights.copy_from_slice(&rho);
         // Errors against z standardised as acting saw it, then the moments take this rollout.
@@ -321,7 +322,7 @@ impl EvaGen {
             belief_error_top,
             held_out,
         };
-        Ok((w, stats))
+        Ok((ppo_w, stats))
     }
 
     /// w = clip(g / mean g, w_min, w_max)^α (Eq. 12), or all ones without Backward Flow.
@@ -331,6 +332,16 @@ impl EvaGen {
                 sensitivity_weights(g, self.c.w_min as f32, self.c.w_max as f32, self.c.alpha as f32)
             }
             SamplingKind::Uniform => vec![1.0; g.len()],
+        }
+    }
+
+    /// The PPO minibatches' sampling weights (`None`: uniform) and ρ before normalisation for
+    /// replay weights `w`: ρ's 1/w undoes sampling ∝ w, so with uniform minibatches it keeps only
+    /// the uncertainty gate.
+    fn ppo_weights(&self, w: &[f32]) -> (Option<Vec<f32>>, Vec<f32>) {
+        match self.c.ppo_sampling {
+            PpoSampling::Value => (Some(w.to_vec()), self.rectification_weights(w)),
+            PpoSampling::Uniform => (None, self.rectification_weights(&vec![1.0; w.len()])),
         }
     }
 
@@ -547,6 +558,18 @@ mod tests {
         assert!(rho.iter().any(|&r| (r - 1.0).abs() > 1e-3), "{rho:?}");
         let ablated = learner("eva-gen-wo-rsr");
         assert_eq!(ablated.rectification_weights(&ablated.sampling_weights(&G)), vec![1.0; 8]);
+    }
+
+    #[test]
+    fn uniform_ppo_sampling_draws_no_weights_and_keeps_only_the_gate() {
+        let mut l = learner("eva-gen");
+        let w = l.sampling_weights(&G);
+        let (sampling, rho) = l.ppo_weights(&w);
+        assert_eq!(sampling.as_deref(), Some(&w[..]));
+        assert!(rho.iter().any(|&r| (r - 1.0).abs() > 1e-3), "{rho:?}");
+        l.c.ppo_sampling = PpoSampling::Uniform;
+        // No belief spread recorded yet: the gate is 1 everywhere, and nothing else is left.
+        assert_eq!(l.ppo_weights(&w), (None, vec![1.0; 8]));
     }
 
     /// The messenger's outputs on a fixed observation and a fixed message: (encoder mean,
