@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::report::{find_summaries, read_label};
+use crate::report::{read_label, run_summaries};
 
 /// DejaVu Sans (Bitstream Vera licence, `assets/DejaVuSans.LICENSE`): the bitmap backend draws
 /// text with a font it is given, and a machine may have none installed.
@@ -98,13 +98,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     if args.width < 200 || args.height < 150 {
         bail!("--width {} --height {}: an image needs at least 200 × 150 pixels", args.width, args.height);
     }
-    let mut summaries = Vec::new();
-    for dir in &args.dirs {
-        find_summaries(dir, &mut summaries)?;
-    }
-    if summaries.is_empty() {
-        bail!("no run directories (with summary.json) under {:?}", args.dirs);
-    }
+    let summaries = run_summaries(&args.dirs)?;
     let mut groups: BTreeMap<(String, String), Vec<Curve>> = BTreeMap::new();
     for path in &summaries {
         let dir = path.parent().expect("a file has a parent");

@@ -56,13 +56,7 @@ fn statuses(rows: &[RunRow]) -> String {
 
 /// Runs `evagen report`.
 pub fn run(args: &ReportArgs) -> anyhow::Result<()> {
-    let mut summaries = Vec::new();
-    for dir in &args.dirs {
-        find_summaries(dir, &mut summaries)?;
-    }
-    if summaries.is_empty() {
-        bail!("no run directories (with summary.json) under {:?}", args.dirs);
-    }
+    let summaries = run_summaries(&args.dirs)?;
     let mut groups: BTreeMap<(String, String), Vec<RunRow>> = BTreeMap::new();
     for path in summaries {
         let dir = path.parent().expect("a file has a parent");
@@ -127,9 +121,21 @@ fn mean_std(values: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
+/// Every run's `summary.json` under `dirs`; none is an error naming the directories.
+pub(crate) fn run_summaries(dirs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut summaries = Vec::new();
+    for dir in dirs {
+        find_summaries(dir, &mut summaries)?;
+    }
+    if summaries.is_empty() {
+        bail!("no run directories (with summary.json) under {dirs:?}");
+    }
+    Ok(summaries)
+}
+
 /// Every `summary.json` under `dir` (recursively, in path order; a run directory's own
 /// subdirectories are not searched).
-pub(crate) fn find_summaries(dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Result<()> {
+fn find_summaries(dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Result<()> {
     let summary = dir.join("summary.json");
     if summary.is_file() {
         out.push(summary);
