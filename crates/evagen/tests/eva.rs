@@ -62,7 +62,12 @@ fn eva_gen_runs_resume_exactly_from_a_checkpoint() {
     use evagen::run::{self, Silent};
     let opts = run_options();
     let read = |p: std::path::PathBuf| std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{p:?}: {e}"));
-    for (algo, extra) in [("eva-gen", "eva.compare_uniform=true"), ("eva-gen-wo-cib", "eva.belief=mean")] {
+    let cases = [
+        ("eva-gen", "eva.compare_uniform=true"),
+        ("eva-gen", "eva.acting_ema=0.1"),
+        ("eva-gen-wo-cib", "eva.belief=mean"),
+    ];
+    for (algo, extra) in cases {
         let mut c = config(
             algo,
             &[
@@ -75,7 +80,8 @@ fn eva_gen_runs_resume_exactly_from_a_checkpoint() {
             ],
         );
         c.env = "pass/CRB".into();
-        let root = std::env::temp_dir().join(format!("evagen-eva-resume-{}-{algo}", std::process::id()));
+        let root =
+            std::env::temp_dir().join(format!("evagen-eva-resume-{}-{algo}-{extra}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
         let whole = run::train(c.clone(), &root.join("a"), &opts, &mut Silent).unwrap();
         let killed = run::train(c, &root.join("b"), &opts, &mut Silent).unwrap();
@@ -229,4 +235,26 @@ fn evaluation_takes_eval_time_keys_and_refuses_the_others() {
     let err = run::evaluate(&out.dir, &opts(&[], Some(40))).unwrap_err().to_string();
     std::fs::remove_dir_all(&dir).unwrap();
     assert!(err.contains("no checkpoint at that step") && err.contains("0, 80"), "{err}");
+}
+
+/// Acting through an EMA copy of the denoiser: at rate 1 the copy is the trained denoiser, so
+/// the run is the one without a copy, byte for byte; at a smaller rate the agents act on other
+/// beliefs.
+#[test]
+fn an_acting_ema_of_rate_one_is_the_trained_denoiser() {
+    use evagen::run::{self, Silent};
+    let root = std::env::temp_dir().join(format!("evagen-eva-acting-ema-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let train_csv = |rate: &str| {
+        let c = config(
+            "eva-gen",
+            &["steps=160", "eval_interval=80", "eval_episodes=2", &format!("eva.acting_ema={rate}")],
+        );
+        let out = run::train(c, &root.join(rate), &run_options(), &mut Silent).unwrap();
+        std::fs::read_to_string(out.dir.join("train.csv")).unwrap()
+    };
+    let (none, one, slow) = (train_csv("0"), train_csv("1"), train_csv("0.1"));
+    std::fs::remove_dir_all(&root).unwrap();
+    assert_eq!(none, one);
+    assert_ne!(none, slow);
 }

@@ -87,6 +87,10 @@ pub struct EvaConfig {
     pub aux_lr: f64,
     /// How the PPO minibatches are drawn.
     pub ppo_sampling: PpoSampling,
+    /// Rate, per iteration, of an EMA copy of the denoiser that the agents act through (the
+    /// Polyak-averaged weights diffusion models are commonly sampled with), so the belief map
+    /// moves smoothly as the denoiser trains; 0: act through the trained weights.
+    pub acting_ema: f64,
     /// Lower clip of g / mean g (Eq. 12); 1/ρ_max by default, so that ρ's clip of 1/w never
     /// cuts (the rectification exactly undoes the value-weighted sampling, up to the gate).
     pub w_min: f64,
@@ -147,6 +151,7 @@ impl Default for EvaConfig {
             aux_batch: 256,
             aux_lr: 1e-3,
             ppo_sampling: PpoSampling::Value,
+            acting_ema: 0.0,
             w_min: 0.1,
             w_max: 10.0,
             alpha: 1.0,
@@ -194,6 +199,12 @@ impl EvaConfig {
             "must satisfy 0 < w_min <= w_max < inf",
         )?;
         check(self.alpha >= 0.0 && self.alpha.is_finite(), "eva.alpha", self.alpha, "must be >= 0")?;
+        check(
+            (0.0..=1.0).contains(&self.acting_ema),
+            "eva.acting_ema",
+            self.acting_ema,
+            "must be in [0, 1]",
+        )?;
         check((0.0..=1.0).contains(&self.drop_prob), "eva.drop_prob", self.drop_prob, "must be in [0, 1]")?;
         check(self.noise_std >= 0.0, "eva.noise_std", self.noise_std, "must be >= 0")?;
         check(

@@ -121,6 +121,11 @@ const HELD_OUT: usize = 2048;
 /// Stream of the twin's random draws (derived from the learner's seed).
 const TWIN_STREAM: u64 = 1;
 
+/// The denoiser the agents act through: the EMA copy if there is one, else the trained one.
+fn acting_denoiser<'a>(ema: &'a Option<Ema<Denoiser>>, trained: &'a Denoiser) -> &'a Denoiser {
+    ema.as_ref().map_or(trained, Ema::target)
+}
+
 /// Host `f32` values of a tensor.
 fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().convert::<f32>().try_into_vec().expect("f32 tensor")
@@ -139,6 +144,8 @@ pub struct EvaGen {
     denoiser_optim: ModuleOptimizer,
     /// The uniformly trained twin, with `eva.compare_uniform`.
     twin: Option<UniformTwin>,
+    /// The EMA copy of the denoiser the agents act through, with `eva.acting_ema > 0`.
+    acting: Option<Ema<Denoiser>>,
     vib: Vib,
     vib_optim: ModuleOptimizer,
     target: Ema<Net>,
@@ -183,6 +190,10 @@ impl EvaGen {
         Ok(EvaGen {
             actor_dim: c.actor_dim(spec),
             twin: c.compare_uniform.then(|| UniformTwin::new(&denoiser, derive_seed(seed, TWIN_STREAM))),
+            acting: match c.acting_ema {
+                0.0 => None,
+                tau => Some(Ema::new(&denoiser, tau)?),
+            },
             denoiser,
             denoiser_optim: AdamConfig::new().init(),
             vib: Vib::new(init, spec.obs_dim, 1, &c.vib(network, c.beta))?,
@@ -229,7 +240,8 @@ impl EvaGen {
     /// Acts through fused copies of the messenger, denoiser and target encoder
     /// ([`FusedActing`]) from now on.
     pub fn enable_fused_acting(&mut self) {
-        self.fused = Some(FusedActing::new(&self.vib, &self.denoiser, self.target.target()));
+        let acting = acting_denoiser(&self.acting, &self.denoiser);
+        self.fused = Some(FusedActing::new(&self.vib, acting, self.target.target()));
     }
 
     /// Marks the fused copies out of date, if there are any.
@@ -290,6 +302,9 @@ impl EvaGen {
         }
         let held_out = self.held_out_errors(&g)?;
         let diffusion_loss = self.train_denoiser()?;
+        if let Some(ema) = &mut self.acting {
+            ema.update(&self.denoiser)?;
+        }
         self.train_twin()?;
         let kl = match self.kinds.messages {
             CibKind::Bottleneck => {

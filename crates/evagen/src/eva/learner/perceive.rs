@@ -6,7 +6,7 @@ use burn::tensor::{Tensor, TensorData};
 use rand::Rng;
 use rand_distr::StandardNormal;
 
-use super::{EvaGen, host};
+use super::{EvaGen, acting_denoiser, host};
 use crate::components::write_one_hot;
 use crate::envs::EnvRng;
 use crate::eva::channel::{Channel, Reception, quantise};
@@ -31,7 +31,7 @@ impl EvaGen {
         let rows = obs.len() / od;
         let cd = Channel::context_dim(md);
         if let Some(f) = &mut self.fused {
-            f.refresh(&self.vib, &self.denoiser, self.target.target());
+            f.refresh(&self.vib, acting_denoiser(&self.acting, &self.denoiser), self.target.target());
         }
         let means = match &mut self.fused {
             Some(f) => f.message_means(obs, md),
@@ -123,12 +123,13 @@ impl EvaGen {
             return;
         }
         match &mut self.fused {
-            Some(f) => f.ddim.sample(&self.sampler, &self.denoiser, z, cond),
+            Some(f) => f.ddim.sample(&self.sampler, acting_denoiser(&self.acting, &self.denoiser), z, cond),
             None => {
                 let start = Tensor::<2>::from_data(TensorData::new(z.to_vec(), [rows, d]), &self.device);
                 let cond = Tensor::<2>::from_data(TensorData::new(cond.to_vec(), [b, cw]), &self.device)
                     .repeat_dim(0, rows / b);
-                let beliefs = self.sampler.sample(&self.denoiser.valid(), start, cond);
+                let acting = acting_denoiser(&self.acting, &self.denoiser);
+                let beliefs = self.sampler.sample(&acting.valid(), start, cond);
                 z.copy_from_slice(&host(beliefs.expect("shapes are the learner's own")));
             }
         }

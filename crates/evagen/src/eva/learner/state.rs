@@ -36,16 +36,28 @@ impl EvaGen {
             self.latents.to_bytes(),
             self.cib_targets.to_bytes(),
             self.twin.as_ref().map_or(Ok(Vec::new()), UniformTwin::to_bytes)?,
+            self.acting.as_ref().map_or(Ok(Vec::new()), |e| record(e.target().clone().into_record()))?,
         ];
         Ok(pack(&sections.each_ref().map(|s| &s[..])))
     }
 
     /// Restores the state of [`Self::to_bytes`] into a learner built from the same config.
     pub fn restore(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let [rng, denoiser, denoiser_optim, vib, vib_optim, target, replay, latents, cib_targets, twin] =
-            unpack(bytes)?[..]
+        let [
+            rng,
+            denoiser,
+            denoiser_optim,
+            vib,
+            vib_optim,
+            target,
+            replay,
+            latents,
+            cib_targets,
+            twin,
+            acting,
+        ] = unpack(bytes)?[..]
         else {
-            return Err("expected 10 sections (a checkpoint of this build's EVA-Gen)".into());
+            return Err("expected 11 sections (a checkpoint of this build's EVA-Gen)".into());
         };
         if let Some(t) = &mut self.twin {
             t.restore(twin).map_err(|e| format!("uniform twin: {e}"))?;
@@ -74,6 +86,10 @@ impl EvaGen {
             .try_load_record(record(target, "target encoder")?)
             .map_err(fits("target encoder"))?;
         self.target.set_target(target);
+        if let Some(ema) = &mut self.acting {
+            let copy = ema.target().clone().try_load_record(record(acting, "acting denoiser")?);
+            ema.set_target(copy.map_err(fits("acting denoiser"))?);
+        }
         let r = &self.record;
         let want = [
             r.z.len(),
