@@ -56,10 +56,14 @@ impl EvaGen {
             cond.extend_from_slice(&contexts[r * cd..(r + 1) * cd]);
         }
         // DDIM chains, each a block of `rows` rows: with the flow belief first one from z_K = 0,
-        // then the M random ones, drawn while training (for σ̄) or when the belief is made of them.
+        // then the random ones: M while training (for σ̄), else as many as the belief is made of.
         let flow = self.c.belief == BeliefKind::Flow;
         let fixed = usize::from(flow);
-        let random = if flow && record.is_none() { 0 } else { m };
+        let random = match (record, self.c.belief) {
+            (Some(_), _) | (None, BeliefKind::Mean) => m,
+            (None, BeliefKind::Sample) => 1,
+            (None, BeliefKind::Flow) => 0,
+        };
         let mut z = vec![0.0; (fixed + random) * rows * d];
         z[fixed * rows * d..].iter_mut().for_each(|v| *v = rng.sample(StandardNormal));
         self.sample_beliefs(&mut z, &cond);
