@@ -10,6 +10,9 @@ use evagen::Trainer;
 /// Env-step budget per seed.
 const BUDGET: u64 = 32_000;
 
+/// Env-step budget per seed of full EVA-Gen at its defaults (its denoiser learns at 3e-4).
+const EVA_BUDGET: u64 = 128_000;
+
 /// Evaluations in a row that must reach the success threshold.
 const HOLD: usize = 3;
 
@@ -31,7 +34,11 @@ fn steps_to_solve(algo: &str, seed: u64, extra: &[&str], budget: u64) -> Option<
 }
 
 fn check(algo: &str, extra: &[&str]) {
-    let results: Vec<Option<u64>> = (0..3).map(|seed| steps_to_solve(algo, seed, extra, BUDGET)).collect();
+    check_within(algo, extra, BUDGET);
+}
+
+fn check_within(algo: &str, extra: &[&str], budget: u64) {
+    let results: Vec<Option<u64>> = (0..3).map(|seed| steps_to_solve(algo, seed, extra, budget)).collect();
     eprintln!("{algo} {extra:?}: env steps to SR ≥ 0.9 per seed: {results:?}");
     assert!(results.iter().all(Option::is_some), "{algo} {extra:?} failed: {results:?}");
 }
@@ -64,19 +71,20 @@ fn mappo_on_the_autodiff_path_solves_the_corridor() {
     check("mappo", &["fused=false", "network.gru=true", "network.chunk_len=10"]);
 }
 
-/// At the defaults (a 32-dim latent, the flow belief, standardised latents). Measured: 6400,
-/// 3840 and 3840 env steps (belief = "mean": never, never, 6080 within 64 k; "sample": never,
-/// 5440, 8640). Before the flow belief and the standardised latents, seed 0 never held SR ≥ 0.9
-/// within 128 k at 32 dims: the actor acted on a fresh random belief whose noise drowned the
-/// goal flag.
+/// At the defaults (a 32-dim latent, the flow belief, standardised latents, aux_lr 3e-4, 256-row
+/// denoiser batches). Measured: 64640, 20480 and 4160 env steps. With 128-row batches seeds 0
+/// and 1 never got there within 96 k; at aux_lr 1e-3 (the default before results/
+/// eva_gen_gridworld.md's grid) 6400, 3840 and 3840. Before the flow belief and the
+/// standardised latents, seed 0 never held SR ≥ 0.9 within 128 k at 32 dims: the actor acted on
+/// a fresh random belief whose noise drowned the goal flag.
 #[test]
 fn eva_gen_solves_the_corridor() {
-    check("eva-gen", &["eva.aux_batch=128"]);
+    check_within("eva-gen", &[], EVA_BUDGET);
 }
 
 /// The actor sees only [ẑ_i, id]: it can only find the goal side through a belief informative
-/// enough to carry the observed goal flag. Measured: 2880, 4160 and 3200 env steps (before
-/// the flow belief: 20480, 93760 and 17600 with a 16-dim latent).
+/// enough to carry the observed goal flag. Measured: 5120, 7360 and 8640 env steps (2880, 4160
+/// and 3200 at aux_lr 1e-3; before the flow belief: 20480, 93760 and 17600 with a 16-dim latent).
 #[test]
 fn eva_gen_solves_the_corridor_from_its_belief_alone() {
     check("eva-gen", &["eva.aux_batch=128", "eva.actor_input=belief"]);

@@ -149,7 +149,7 @@ impl Default for EvaConfig {
             replay_rollouts: 4,
             aux_updates: 8,
             aux_batch: 256,
-            aux_lr: 1e-3,
+            aux_lr: 3e-4,
             ppo_sampling: PpoSampling::Value,
             acting_ema: 0.0,
             w_min: 0.1,
