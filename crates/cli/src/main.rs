@@ -1,5 +1,6 @@
 //! `evagen`: train, evaluate, compare and benchmark MARL methods on evagen's environments.
 
+mod baseline;
 mod bench;
 mod envs;
 mod plot;
@@ -38,6 +39,8 @@ enum Command {
     Bench(BenchCommand),
     /// Render one episode of an environment as an animated GIF.
     Render(render::RenderArgs),
+    /// Random and scripted policies over fixed-seed episodes: every episode metric, mean ± std.
+    Baseline(baseline::BaselineArgs),
     /// Evaluation curves of runs (mean over seeds, 95% band) as a PNG or SVG.
     Plot(plot::PlotArgs),
     /// Markdown table over finished runs: every seed, mean ± std, AUC, steps to a success rate.
@@ -77,6 +80,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Envs(args) => done(envs::run(&args)),
         Command::Bench(BenchCommand::Env(args)) => done(bench::run_env(&args)),
         Command::Render(args) => done(render::run(&args)),
+        Command::Baseline(args) => done(baseline::run(&args)),
         Command::Report(args) => done(report::run(&args)),
         Command::Plot(args) => done(plot::run(&args)),
         Command::Train(args) => train::run_train(&args).map(|status| match status {

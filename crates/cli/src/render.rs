@@ -3,17 +3,26 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use evagen_envs::env::random_legal_actions;
+use evagen_envs::make_env;
 use evagen_envs::render::write_gif;
-use evagen_envs::{Views, env_rng, make_env};
+use evagen_envs::rollout::{FixedPolicy, play_episode};
 
-/// Which policy acts in the rendered episode.
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum Policy {
+/// A policy that needs no training.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Policy {
     /// Uniformly random legal actions.
     Random,
     /// The environment's privileged scripted policy.
     Scripted,
+}
+
+impl From<Policy> for FixedPolicy {
+    fn from(policy: Policy) -> Self {
+        match policy {
+            Policy::Random => FixedPolicy::Random,
+            Policy::Scripted => FixedPolicy::Scripted,
+        }
+    }
 }
 
 /// Arguments of `evagen render`.
@@ -45,27 +54,8 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         );
     }
     let mut env = make_env(&args.name)?;
-    let spec = env.spec().clone();
-    let (mut obs, mut state, mut avail) = (
-        vec![0.0; spec.n_agents * spec.obs_dim],
-        vec![0.0; spec.state_dim],
-        vec![false; spec.n_agents * spec.n_actions],
-    );
-    let mut rng = env_rng(args.seed, 1);
-    let mut actions = vec![0; spec.n_agents];
-    env.reset(args.seed, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
-    let mut frames = vec![env.render()];
-    let metrics = loop {
-        match args.policy {
-            Policy::Random => random_legal_actions(&avail, spec.n_actions, &mut rng, &mut actions),
-            Policy::Scripted => env.scripted_actions(&mut rng, &mut actions),
-        }
-        let out = env.step(&actions, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
-        frames.push(env.render());
-        if let Some(m) = out.metrics {
-            break m;
-        }
-    };
+    let mut frames = Vec::new();
+    let metrics = play_episode(env.as_mut(), args.seed, args.policy.into(), |env| frames.push(env.render()));
     if ext.as_deref() == Some("png") {
         frames[0].save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     } else {
@@ -74,7 +64,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     }
     println!(
         "{}: {} frames, success {}, return {:.1}, length {} -> {}",
-        spec.name,
+        args.name,
         frames.len(),
         metrics.success,
         metrics.episode_return,

@@ -1,4 +1,5 @@
-//! The environment interface: [`EnvSpec`], [`MultiAgentEnv`] and the values a step returns.
+//! The environment interface: [`EnvSpec`], [`MultiAgentEnv`], the values a step returns and
+//! [`EnvError`], the error of building an environment.
 
 use crate::seeding::EnvRng;
 
@@ -126,4 +127,22 @@ pub fn random_legal_actions(avail: &[bool], n_actions: usize, rng: &mut EnvRng, 
             }
         };
     }
+}
+
+/// Errors of environment construction.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// The name matches no registered environment.
+    #[error("unknown environment `{name}`{}; valid names: {}", suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default(), valid.join(", "))]
+    UnknownEnv {
+        /// The name asked for.
+        name: String,
+        /// The nearest valid name, if any is close.
+        suggestion: Option<String>,
+        /// Every valid name.
+        valid: Vec<String>,
+    },
+    /// The options describe an environment that cannot be built.
+    #[error("invalid environment configuration: {0}")]
+    InvalidConfig(String),
 }

@@ -1,4 +1,4 @@
-//! Multi-agent environments for evagen.
+//! Multi-agent environments for evagen: MACE GridWorld, SMAC-style combat and UAV-MEC.
 //!
 //! Every environment implements [`MultiAgentEnv`]: it writes per-agent observations, the global
 //! state and per-agent available-action masks into caller-owned flat buffers, and returns the
@@ -11,10 +11,12 @@ pub mod env;
 pub mod gridworld;
 pub mod registry;
 pub mod render;
+pub mod rollout;
 pub mod seeding;
+pub mod uavmec;
 pub mod vec_env;
 
-pub use env::{CountKey, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
-pub use registry::{EnvError, EnvInfo, make_env};
+pub use env::{CountKey, EnvError, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
+pub use registry::{EnvInfo, make_env};
 pub use seeding::{EnvRng, derive_seed, env_rng};
 pub use vec_env::{FinishedEpisode, VecEnv};

@@ -1,25 +1,8 @@
-//! Builds any registered environment from its name, e.g. `pass/GUD` or `pass/mace`.
+//! Builds any registered environment from its name, e.g. `pass/GUD`, `3m/FULL` or
+//! `urban/base`: the only module that knows every suite.
 
-use crate::env::{EnvSpec, MultiAgentEnv};
-use crate::{combat, gridworld};
-
-/// Errors of environment construction.
-#[derive(Debug, thiserror::Error)]
-pub enum EnvError {
-    /// The name matches no registered environment.
-    #[error("unknown environment `{name}`{}; valid names: {}", suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default(), valid.join(", "))]
-    UnknownEnv {
-        /// The name asked for.
-        name: String,
-        /// The nearest valid name, if any is close.
-        suggestion: Option<String>,
-        /// Every valid name.
-        valid: Vec<String>,
-    },
-    /// The options describe an environment that cannot be built.
-    #[error("invalid environment configuration: {0}")]
-    InvalidConfig(String),
-}
+use crate::env::{EnvError, EnvSpec, MultiAgentEnv};
+use crate::{combat, gridworld, uavmec};
 
 /// A suite's constructor: `None` when the name is not one of the suite's.
 type Build = fn(&str) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>>;
@@ -34,6 +17,7 @@ struct Suite {
 const SUITES: &[Suite] = &[
     Suite { names: gridworld::preset_names, build: gridworld::build },
     Suite { names: combat::preset_names, build: combat::build },
+    Suite { names: uavmec::preset_names, build: uavmec::build },
 ];
 
 /// A registered environment and its spec.

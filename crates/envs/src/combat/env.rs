@@ -9,8 +9,8 @@ use super::stressors::Perception;
 use super::units::STEP_MUL;
 use super::world::{Command, Team, Unit, World};
 use super::{CombatConfig, RewardMode};
+use crate::env::EnvError;
 use crate::env::{EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
-use crate::registry::EnvError;
 use crate::seeding::{EnvRng, env_rng};
 
 /// Names of [`EpisodeMetrics::extra`] for combat, in order.

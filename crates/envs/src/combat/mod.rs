@@ -36,8 +36,8 @@ pub use stressors::Perception;
 pub use units::{STEP_MUL, TICK, TICKS_PER_SECOND, UnitKind, UnitStats};
 pub use world::{Command, Team, Unit};
 
+use crate::env::EnvError;
 use crate::env::MultiAgentEnv;
-use crate::registry::EnvError;
 
 /// Reward paid on a win in sparse mode (MACE: `reward_win = 200`, unscaled).
 pub const SPARSE_WIN_REWARD: f32 = 200.0;

@@ -18,8 +18,8 @@ use std::sync::Arc;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
+use crate::env::EnvError;
 use crate::env::{CountKey, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
-use crate::registry::EnvError;
 use crate::seeding::EnvRng;
 
 /// Reward paid to the team on the step all agents reach the target (MACE).

@@ -1,0 +1,59 @@
+//! A frame of the area: users coloured by their queue state, UAVs with their sensing and
+//! service radii and association lines, LS violations of the last slot marked.
+
+use image::{Rgb, RgbImage};
+
+use super::maps::AREA;
+use super::world::World;
+use crate::render::{draw_line, fill_circle, fill_rect};
+
+/// Frame side, pixels.
+const SIDE: u32 = 480;
+
+/// Draws a circle outline of radius `r` around `(cx, cy)` (pixels) as a 64-gon.
+fn ring(img: &mut RgbImage, (cx, cy): (f32, f32), r: f32, color: Rgb<u8>) {
+    let point = |k: usize| {
+        let a = k as f32 / 64.0 * std::f32::consts::TAU;
+        (cx + r * a.cos(), cy + r * a.sin())
+    };
+    for k in 0..64 {
+        draw_line(img, point(k), point(k + 1), color);
+    }
+}
+
+/// The current frame.
+pub fn frame(world: &World) -> RgbImage {
+    let scale = SIDE as f32 / AREA as f32;
+    let px = |x: f64, y: f64| (x as f32 * scale, SIDE as f32 - y as f32 * scale);
+    let mut img = RgbImage::from_pixel(SIDE, SIDE, Rgb([245, 245, 240]));
+    let spec = world.config.spec;
+    for (u, uav) in world.uavs.iter().enumerate() {
+        let at = px(uav.x, uav.y);
+        ring(&mut img, at, spec.sensing_radius as f32 * scale, Rgb([180, 190, 225]));
+        ring(&mut img, at, spec.service_radius as f32 * scale, Rgb([120, 140, 210]));
+        for user in world.users.iter().filter(|user| user.assoc == Some(u)) {
+            draw_line(&mut img, at, px(user.x, user.y), Rgb([90, 120, 200]));
+        }
+    }
+    for (i, user) in world.users.iter().enumerate() {
+        let (x, y) = px(user.x, user.y);
+        let color = if world.ls_failures[i] > 0 {
+            Rgb([210, 40, 40])
+        } else if user.assoc.is_some() {
+            Rgb([40, 160, 70])
+        } else if user.lt_bits() > 0.0 {
+            Rgb([235, 150, 30])
+        } else {
+            Rgb([130, 130, 130])
+        };
+        fill_circle(&mut img, x, y, 4.0, color);
+        if world.ls_failures[i] > 0 {
+            ring(&mut img, (x, y), 8.0, Rgb([210, 40, 40]));
+        }
+    }
+    for uav in &world.uavs {
+        let (x, y) = px(uav.x, uav.y);
+        fill_rect(&mut img, x as i64 - 5, y as i64 - 5, 11, 11, Rgb([30, 60, 170]));
+    }
+    img
+}
