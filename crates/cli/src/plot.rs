@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use evagen::run::read_eval_curve;
+use evagen::run::{read_eval_columns, read_eval_curve};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -43,6 +43,10 @@ pub struct PlotArgs {
     /// The evaluation curve to draw.
     #[arg(long, value_enum, default_value = "success")]
     metric: Metric,
+    /// Draw this `eval.csv` metric instead of `--metric`, e.g. `vr_ls` (UAV-MEC) or
+    /// `enemies_killed` (combat), on its own scale.
+    #[arg(long, value_name = "NAME")]
+    column: Option<String>,
     /// Image width in pixels.
     #[arg(long, default_value_t = 960)]
     width: u32,
@@ -103,19 +107,32 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     for path in &summaries {
         let dir = path.parent().expect("a file has a parent");
         let (env, algo) = read_label(dir)?;
-        let curve = read_eval_curve(dir)?;
-        let value = |p: &evagen::run::EvalPoint| match args.metric {
-            Metric::Success => 100.0 * f64::from(p.success_rate),
-            Metric::Return => f64::from(p.mean_return),
+        let curve: Curve = match &args.column {
+            Some(name) => read_eval_columns(dir, &[&format!("eval/{}", name.trim_start_matches("eval/"))])?
+                .into_iter()
+                .map(|(steps, v)| (steps as f64, f64::from(v[0])))
+                .collect(),
+            None => read_eval_curve(dir)?
+                .iter()
+                .map(|p| {
+                    let value = match args.metric {
+                        Metric::Success => 100.0 * f64::from(p.success_rate),
+                        Metric::Return => f64::from(p.mean_return),
+                    };
+                    (p.env_steps as f64, value)
+                })
+                .collect(),
         };
-        groups
-            .entry((env, algo))
-            .or_default()
-            .push(curve.iter().map(|p| (p.env_steps as f64, value(p))).collect());
+        groups.entry((env, algo)).or_default().push(curve);
     }
-    let range = match args.metric {
-        Metric::Success => (0.0, 100.0),
-        Metric::Return => (f64::NEG_INFINITY, f64::INFINITY),
+    let axis = match &args.column {
+        Some(name) => Axis::Free(format!("evaluation {}", name.trim_start_matches("eval/"))),
+        None if args.metric == Metric::Success => Axis::Percent,
+        None => Axis::Free("evaluation return".to_string()),
+    };
+    let range = match axis {
+        Axis::Percent => (0.0, 100.0),
+        Axis::Free(_) => (f64::NEG_INFINITY, f64::INFINITY),
     };
     let bands: Vec<Band> = groups
         .iter()
@@ -134,15 +151,10 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
         .map_err(|_| anyhow::anyhow!("the bundled font is unreadable"))?;
     if ext == "svg" {
-        draw(SVGBackend::new(&args.out, (w, h)).into_drawing_area(), &bands, &title, args.metric)?;
+        draw(SVGBackend::new(&args.out, (w, h)).into_drawing_area(), &bands, &title, &axis)?;
     } else {
         let mut pixels = vec![0u8; (w * h * 3) as usize];
-        draw(
-            BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area(),
-            &bands,
-            &title,
-            args.metric,
-        )?;
+        draw(BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area(), &bands, &title, &axis)?;
         let image = image::RgbImage::from_raw(w, h, pixels).expect("the buffer has w × h pixels");
         image.save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     }
@@ -156,12 +168,20 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The y axis of a plot.
+enum Axis {
+    /// A success rate, 0–100 %.
+    Percent,
+    /// Any other value, on the data's range, with this label.
+    Free(String),
+}
+
 /// Draws `bands` on `root`: axes, each band filled translucent, each mean as a line, a legend.
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     bands: &[Band],
     title: &str,
-    metric: Metric,
+    axis: &Axis,
 ) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
@@ -170,9 +190,9 @@ where
     root.fill(&WHITE).map_err(fail)?;
     let all = bands.iter().flat_map(|b| &b.points);
     let x_max = all.clone().map(|p| p.0).fold(1.0, f64::max);
-    let (y_min, y_max) = match metric {
-        Metric::Success => (0.0, 100.0),
-        Metric::Return => {
+    let (y_min, y_max) = match axis {
+        Axis::Percent => (0.0, 100.0),
+        Axis::Free(_) => {
             let lo = all.clone().map(|p| p.2).fold(f64::INFINITY, f64::min);
             let hi = all.clone().map(|p| p.3).fold(f64::NEG_INFINITY, f64::max);
             if lo.is_finite() && hi > lo { (lo, hi) } else { (lo.min(0.0), lo.max(0.0) + 1.0) }
@@ -188,16 +208,16 @@ where
     chart
         .configure_mesh()
         .x_desc("env steps")
-        .y_desc(match metric {
-            Metric::Success => "evaluation success rate, %",
-            Metric::Return => "evaluation return",
+        .y_desc(match axis {
+            Axis::Percent => "evaluation success rate, %",
+            Axis::Free(label) => label.as_str(),
         })
         .x_label_formatter(&|x| {
             if *x >= 1e6 { format!("{:.1}M", x / 1e6) } else { format!("{:.0}k", x / 1e3) }
         })
-        .y_label_formatter(&|y| match metric {
-            Metric::Success => format!("{y:.0}"),
-            Metric::Return => format!("{y:.1}"),
+        .y_label_formatter(&|y| match axis {
+            Axis::Percent => format!("{y:.0}"),
+            Axis::Free(_) => format!("{y:.2}"),
         })
         .light_line_style(WHITE.mix(0.0))
         .label_style(("sans-serif", 14))

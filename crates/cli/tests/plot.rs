@@ -53,6 +53,12 @@ fn plots_fixture_runs_to_png_and_svg_and_refuses_bad_input() {
             && text.contains("evaluation return")
     );
 
+    let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "length"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("evaluation length"));
+    let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "vr_ls"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("no column `eval/vr_ls`"));
+
     let out = plot(&[runs_arg, "--out", root.join("x.jpg").to_str().unwrap()]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains(".png or an .svg"));
     std::fs::create_dir_all(root.join("empty")).unwrap();

@@ -104,6 +104,12 @@ pub trait MultiAgentEnv: Send {
         false
     }
 
+    /// Probability that a message between agents is lost on the env's own links (UAV-MEC's p);
+    /// methods that learn to communicate fold it into their channel. 0 unless an env has links.
+    fn message_loss(&self) -> f64 {
+        0.0
+    }
+
     /// A privileged scripted policy (it may read the true state), for tests and rendering.
     fn scripted_actions(&mut self, rng: &mut EnvRng, actions: &mut [usize]);
 

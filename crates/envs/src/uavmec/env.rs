@@ -151,6 +151,10 @@ impl MultiAgentEnv for UavMecEnv {
         StepOutcome { reward: reward as f32, terminated: false, truncated, metrics }
     }
 
+    fn message_loss(&self) -> f64 {
+        self.world.config.message_loss
+    }
+
     fn scripted_actions(&mut self, _rng: &mut EnvRng, actions: &mut [usize]) {
         scripted::heuristic(&self.world, &self.perception, actions);
     }

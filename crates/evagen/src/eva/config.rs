@@ -222,6 +222,13 @@ impl EvaConfig {
         check(self.rho_lambda > 0.0, "eva.rho_lambda", self.rho_lambda, "must be > 0")
     }
 
+    /// This config on an env whose own links lose a message with probability `link_loss`
+    /// (UAV-MEC's p): a message must survive both, so the channel drops it with probability
+    /// 1 − (1 − drop_prob)(1 − link_loss) — the preset's p at the default drop_prob = 0.
+    pub fn over_links(&self, link_loss: f64) -> EvaConfig {
+        EvaConfig { drop_prob: 1.0 - (1.0 - self.drop_prob) * (1.0 - link_loss), ..self.clone() }
+    }
+
     /// Bits per message dimension for `n_agents` agents: `msg_bits`, or with 0 the most that
     /// fit the budget (at most 16; 0 when not even one fits, which [`Self::check_budget`]
     /// refuses).
@@ -284,5 +291,19 @@ impl EvaConfig {
     /// The messenger with KL weight `beta` (0 for the deterministic ablation).
     pub fn vib(&self, network: &NetConfig, beta: f64) -> VibConfig {
         VibConfig { msg_dim: self.msg_dim, beta, decoder_std: self.decoder_std, net: network.clone() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn link_loss_compounds_with_the_configured_drop() {
+        let c = EvaConfig::default();
+        assert_eq!(c.over_links(0.0), c);
+        assert!((c.over_links(0.15).drop_prob - 0.15).abs() < 1e-12);
+        let stressed = EvaConfig { drop_prob: 0.3, ..c.clone() }.over_links(0.1);
+        assert!((stressed.drop_prob - 0.37).abs() < 1e-12, "1 − 0.7 · 0.9");
     }
 }

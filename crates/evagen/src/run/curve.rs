@@ -20,24 +20,37 @@ pub struct EvalPoint {
 /// The evaluation curve of a run directory: `eval.csv`'s env steps, success rate and return,
 /// found by their column names; a malformed row is an error naming the file and the row.
 pub fn read_eval_curve(dir: &Path) -> Result<Vec<EvalPoint>, Error> {
+    let rows = read_eval_columns(dir, &["eval/success_rate", "eval/return"])?;
+    Ok(rows
+        .into_iter()
+        .map(|(env_steps, v)| EvalPoint { env_steps, success_rate: v[0], mean_return: v[1] })
+        .collect())
+}
+
+/// The env steps and the named columns (e.g. `eval/vr_ls`) of every row of a run directory's
+/// `eval.csv`; a missing column or a malformed row is an error naming the file.
+pub fn read_eval_columns(dir: &Path, names: &[&str]) -> Result<Vec<(u64, Vec<f32>)>, Error> {
     let path = dir.join("eval.csv");
     let text = std::fs::read_to_string(&path).map_err(Error::io("reading", &path))?;
     let bad = |message: String| Error::Parse { origin: path.display().to_string(), message };
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let col =
-        |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| bad(format!("no column `{name}`")));
-    let (steps, sr, er) = (col("env_steps")?, col("eval/success_rate")?, col("eval/return")?);
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| bad(format!("no column `{name}` (it has {})", header.join(", "))))
+    };
+    let steps = col("env_steps")?;
+    let cols = names.iter().map(|n| col(n)).collect::<Result<Vec<_>, _>>()?;
     lines
         .map(|line| {
             let cells: Vec<&str> = line.split(',').collect();
             let cell = |i: usize| cells.get(i).copied().unwrap_or_default();
             let row = || bad(format!("bad row `{line}`"));
-            Ok(EvalPoint {
-                env_steps: cell(steps).parse().map_err(|_| row())?,
-                success_rate: cell(sr).parse().map_err(|_| row())?,
-                mean_return: cell(er).parse().map_err(|_| row())?,
-            })
+            let values =
+                cols.iter().map(|&c| cell(c).parse().map_err(|_| row())).collect::<Result<_, _>>()?;
+            Ok((cell(steps).parse().map_err(|_| row())?, values))
         })
         .collect()
 }

@@ -19,7 +19,7 @@ use serde_json::{Value, json};
 mod curve;
 mod logs;
 
-pub use curve::{EvalPoint, auc, read_eval_curve, steps_to};
+pub use curve::{EvalPoint, auc, read_eval_columns, read_eval_curve, steps_to};
 use logs::{
     append_jsonl, append_row, eval_header, eval_row, train_header, train_row, truncate_csv, truncate_jsonl,
 };

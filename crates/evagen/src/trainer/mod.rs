@@ -132,11 +132,12 @@ impl Trainer {
             latent.as_ref(),
         )?;
         let samples = config.rollout_len * config.n_envs * spec.n_agents;
+        let eva = config.eva.over_links(probe.message_loss());
         let mut ext: Box<dyn Extension> = match (recipe.eva(), &model.critic) {
             (Some(kinds), Critic::Latent(lc)) => Box::new(EvaGen::new(
                 &mut init,
                 &spec,
-                &config.eva,
+                &eva,
                 c,
                 kinds,
                 &lc.encoder,

@@ -1,0 +1,26 @@
+//! `evagen baseline`: a row per policy with every metric, the same rows for the same seeds, and
+//! clear refusals of bad input.
+
+use std::process::{Command, Output};
+
+fn baseline(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_evagen")).arg("baseline").args(args).output().expect("evagen runs")
+}
+
+#[test]
+fn prints_one_row_per_policy_reproducibly_and_refuses_bad_input() {
+    let out = baseline(&["urban/base", "--episodes", "2", "--seed", "5"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(text.contains("2 episodes (seeds 5–6)") && text.contains("| vr_ls |"), "{text}");
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| random") || l.starts_with("| scripted")).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    assert_eq!(rows[0].matches('±').count(), 3 + 8, "success, return, length and 8 metrics: {}", rows[0]);
+    let again = baseline(&["urban/base", "--episodes", "2", "--seed", "5"]);
+    assert_eq!(String::from_utf8_lossy(&again.stdout), text, "same seeds, same rows");
+
+    let out = baseline(&["urban/base", "--episodes", "0"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--episodes"));
+    let out = baseline(&["urban/bsae"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("urban/base"));
+}
