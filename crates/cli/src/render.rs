@@ -3,6 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use evagen::config::EvalPolicy;
+use evagen::run::EvalOptions;
 use evagen_envs::make_env;
 use evagen_envs::render::write_gif;
 use evagen_envs::rollout::{FixedPolicy, play_episode};
@@ -28,13 +30,23 @@ impl From<Policy> for FixedPolicy {
 /// Arguments of `evagen render`.
 #[derive(clap::Args)]
 pub struct RenderArgs {
-    /// Registered environment name, e.g. `pass/TCB`.
-    name: String,
-    /// Policy that acts.
-    #[arg(long, value_enum, default_value = "scripted")]
+    /// Registered environment name, e.g. `pass/TCB` (with `--run`: the run's own env).
+    #[arg(required_unless_present = "run")]
+    name: Option<String>,
+    /// Policy that acts (without `--run`).
+    #[arg(long, value_enum, default_value = "scripted", conflicts_with = "run")]
     policy: Policy,
-    /// Episode seed.
-    #[arg(long, default_value_t = 0)]
+    /// A trained run: draw its first evaluation episode, greedy unless `--sample`.
+    #[arg(long, value_name = "DIR")]
+    run: Option<PathBuf>,
+    /// With `--run`: the checkpoint's env steps (default: the newest).
+    #[arg(long, requires = "run")]
+    checkpoint: Option<u64>,
+    /// With `--run`: sample actions from the policy instead of taking the most likely.
+    #[arg(long, requires = "run")]
+    sample: bool,
+    /// Episode seed (without `--run`; a run's episode is its first evaluation episode).
+    #[arg(long, default_value_t = 0, conflicts_with = "run")]
     seed: u64,
     /// Output path: `.gif` for the episode, `.png` for its first frame.
     #[arg(long, default_value = "episode.gif")]
@@ -53,9 +65,36 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             args.out.display()
         );
     }
-    let mut env = make_env(&args.name)?;
     let mut frames = Vec::new();
-    let metrics = play_episode(env.as_mut(), args.seed, args.policy.into(), |env| frames.push(env.render()));
+    let (label, metrics) = match &args.run {
+        Some(dir) => {
+            let opts = EvalOptions {
+                policy: args.sample.then_some(EvalPolicy::Sample),
+                checkpoint: args.checkpoint,
+                ..EvalOptions::default()
+            };
+            let mut trained_on = String::new();
+            let (steps, policy, metrics) = evagen::run::watch(dir, &opts, |env| {
+                trained_on.clone_from(&env.spec().name);
+                frames.push(env.render());
+            })
+            .with_context(|| format!("rendering {}", dir.display()))?;
+            if let Some(name) = args.name.as_ref().filter(|n| **n != trained_on) {
+                anyhow::bail!(
+                    "`{name}`: the run {} trained on `{trained_on}`; leave the name out",
+                    dir.display()
+                );
+            }
+            (format!("{} ({trained_on}) at {steps} env steps, {}", dir.display(), policy.name()), metrics)
+        }
+        None => {
+            let name = args.name.as_deref().expect("clap requires a name without --run");
+            let mut env = make_env(name)?;
+            let metrics =
+                play_episode(env.as_mut(), args.seed, args.policy.into(), |env| frames.push(env.render()));
+            (name.to_string(), metrics)
+        }
+    };
     if ext.as_deref() == Some("png") {
         frames[0].save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     } else {
@@ -64,7 +103,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     }
     println!(
         "{}: {} frames, success {}, return {:.1}, length {} -> {}",
-        args.name,
+        label,
         frames.len(),
         metrics.success,
         metrics.episode_return,

@@ -13,7 +13,8 @@ fn prints_one_row_per_policy_reproducibly_and_refuses_bad_input() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(text.contains("2 episodes (seeds 5–6)") && text.contains("| vr_ls |"), "{text}");
-    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| random") || l.starts_with("| scripted")).collect();
+    let rows: Vec<&str> =
+        text.lines().filter(|l| l.starts_with("| random") || l.starts_with("| scripted")).collect();
     assert_eq!(rows.len(), 2, "{text}");
     assert_eq!(rows[0].matches('±').count(), 3 + 8, "success, return, length and 8 metrics: {}", rows[0]);
     let again = baseline(&["urban/base", "--episodes", "2", "--seed", "5"]);

@@ -25,6 +25,7 @@ use logs::{
 };
 
 use crate::config::{Config, EVAL_KEYS, EvalPolicy, RESUME_KEYS};
+use crate::envs::{EpisodeMetrics, MultiAgentEnv};
 use crate::error::Error;
 use crate::nn::kernels::gemm;
 use crate::trainer::{EpisodeSummary, IterStats, Timing, Trainer, registry_factory};
@@ -354,6 +355,25 @@ pub fn resume(
 /// Evaluation of a checkpoint of the run in `dir` as `opts` say: its env steps, the policy used
 /// and the summary.
 pub fn evaluate(dir: &Path, opts: &EvalOptions) -> Result<(u64, EvalPolicy, EpisodeSummary), Error> {
+    let (mut trainer, episodes) = load_for_eval(dir, opts)?;
+    Ok((trainer.env_steps(), trainer.config().eval_policy, trainer.evaluate(episodes)?))
+}
+
+/// Plays the first evaluation episode of a trained run ([`Trainer::watch`]) under `opts`
+/// (its `episodes` unused), calling `frame` after the reset and every step; returns the
+/// checkpoint's env steps, the policy and the episode's metrics.
+pub fn watch(
+    dir: &Path,
+    opts: &EvalOptions,
+    frame: impl FnMut(&dyn MultiAgentEnv),
+) -> Result<(u64, EvalPolicy, EpisodeMetrics), Error> {
+    let (mut trainer, _) = load_for_eval(dir, opts)?;
+    Ok((trainer.env_steps(), trainer.config().eval_policy, trainer.watch(frame)?))
+}
+
+/// The trainer of `dir`'s chosen checkpoint under `opts`' overrides and policy, and the
+/// number of episodes to play.
+fn load_for_eval(dir: &Path, opts: &EvalOptions) -> Result<(Trainer, usize), Error> {
     let trained = read_run_config(dir)?;
     let mut config = trained.with_overrides(&opts.overrides)?;
     if let Some(changed) = trained.differences_except(&config, &EVAL_KEYS).first() {
@@ -377,8 +397,7 @@ pub fn evaluate(dir: &Path, opts: &EvalOptions) -> Result<(u64, EvalPolicy, Epis
     }
     let ckpt = checkpoint_at(dir, opts.checkpoint)?;
     let may_change: Vec<&str> = RESUME_KEYS.iter().chain(&EVAL_KEYS).copied().collect();
-    let mut trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env), &may_change)?;
-    Ok((trainer.env_steps(), config.eval_policy, trainer.evaluate(episodes)?))
+    Ok((Trainer::load(&ckpt, &config, registry_factory(&config.env), &may_change)?, episodes))
 }
 
 fn crossed(before: u64, after: u64, interval: u64) -> bool {
