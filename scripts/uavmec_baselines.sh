@@ -5,7 +5,8 @@
 # Usage: scripts/uavmec_baselines.sh [STEPS [SEEDS [ENVS [ALGOS [WORKERS]]]]]
 #   defaults: 1000000 "0 1 2" "urban/base emergency/base dense/base" "mappo ippo" 2;
 #   OUT defaults to runs/uavmec, BIN to target/release/evagen.
-# Then: evagen report --metric sr_ls --metric vr_ls $OUT/<map>/<variant>  and  evagen baseline ENVS
+# Then: scripts/eval_columns.sh "eval/sr_ls eval/vr_ls eval/return" $OUT, evagen plot $OUT/<map>/<variant>
+#   --column sr_ls --out F.png, evagen report $OUT/<map>/<variant> and evagen baseline ENVS.
 set -euo pipefail
 steps=${1:-1000000}
 seeds=${2:-"0 1 2"}
