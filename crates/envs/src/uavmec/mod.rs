@@ -23,9 +23,9 @@
 //!   NLoS link hidden with the map's occlusion probability), Gaussian noise σ on continuous user
 //!   and teammate features, and the other UAVs' last messages (delivered with probability
 //!   1 − p); the global state is the clean truth.
-//! - **Reward and metrics** ([`env`]): a shared reward valuing LS far above LT, minus violation
-//!   penalties, energy and collisions; task-level SR (overall and per class), VR_LS, latency,
-//!   throughput, load balance and energy per episode.
+//! - **Reward and metrics** ([`env`], counts in [`tally`]): a shared reward valuing LS far above
+//!   LT, minus violation penalties, energy and collisions; task-level SR (overall and per class),
+//!   VR_LS, latency, throughput, load balance and energy per episode.
 //!
 //! Presets are the paper's Table 3 rows `<map>/<variant>` with their p/σ/λ/ρ exactly
 //! (`../shared/research/method.md`), plus uavmec.md §9.2's "Other" column for the two variants
@@ -40,6 +40,7 @@ pub mod maps;
 mod render;
 mod scripted;
 pub mod server;
+pub mod tally;
 pub mod tasks;
 pub mod world;
 

@@ -10,7 +10,7 @@ use super::channel::{Radio, elevation_deg, next_link_state};
 use super::energy::{compute_energy, flight_power};
 use super::maps::{AREA, Start, UserLayout};
 use super::server::{Outcome, Server};
-use super::tasks::ClassParams;
+use super::tally::{Ledger, Tally, class_index};
 use super::tasks::{Bursts, Class, Task, poisson};
 use crate::seeding::{EnvRng, env_rng};
 
@@ -121,23 +121,6 @@ impl User {
     }
 }
 
-/// Task bookkeeping of one episode, per class (index 0 LS, 1 LT).
-#[derive(Debug, Clone, Default)]
-pub struct Tally {
-    /// Tasks generated (less those still pending at the end with a later deadline).
-    pub generated: [u64; 2],
-    /// Tasks done by their deadline.
-    pub done: [u64; 2],
-    /// Tasks that missed their deadline (or found a queue full).
-    pub failed: [u64; 2],
-    /// Sum of the done tasks' latencies, s.
-    pub latency: f64,
-    /// Input bits of the done tasks.
-    pub done_bits: f64,
-    /// Collision pairs.
-    pub collisions: u64,
-}
-
 /// What one slot produced, for the reward.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SlotReport {
@@ -147,46 +130,6 @@ pub struct SlotReport {
     pub energy: f64,
     /// Collision pairs after the move.
     pub collisions: usize,
-}
-
-fn class_index(class: Class) -> usize {
-    match class {
-        Class::Ls => 0,
-        Class::Lt => 1,
-    }
-}
-
-/// Per-slot accounting that the servers' callbacks write into.
-struct Ledger<'a> {
-    config: &'a UavMecConfig,
-    tally: &'a mut Tally,
-    ls_failures: &'a mut [u32],
-    value: &'a mut f64,
-}
-
-impl Ledger<'_> {
-    fn done(&mut self, task: &Task, at: f64) {
-        let c = class_index(task.class);
-        self.tally.done[c] += 1;
-        self.tally.latency += at - task.arrival;
-        self.tally.done_bits += task.bits;
-        *self.value += f64::from(self.params(task.class).value);
-    }
-
-    fn failed(&mut self, task: &Task) {
-        self.tally.failed[class_index(task.class)] += 1;
-        if task.class == Class::Ls {
-            self.ls_failures[usize::from(task.user)] += 1;
-        }
-        *self.value -= f64::from(self.params(task.class).violation_cost);
-    }
-
-    fn params(&self, class: Class) -> &ClassParams {
-        match class {
-            Class::Ls => &self.config.ls,
-            Class::Lt => &self.config.lt,
-        }
-    }
 }
 
 /// The state of one episode.
