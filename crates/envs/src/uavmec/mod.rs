@@ -3,7 +3,8 @@
 //! (LT: low value, seconds), under channel occlusion, sensing noise and lossy inter-UAV messages.
 //!
 //! No public implementation exists (the authors publish only a README); this follows the
-//! specification of `../shared/research/uavmec.md`, which grounds every value in the literature:
+//! specification in `docs/uavmec.md` (the project's research note, vendored; "uavmec.md §N" in
+//! these modules cites it), which grounds every value in the literature:
 //! - **World** ([`world`]): UAVs at a fixed altitude move one slot (Δt = 1 s) at a time: hover
 //!   or one of 8 headings at 15 m/s, moves that would leave the area masked; pairs closer than
 //!   20 m pay a collision penalty. Users follow Gauss–Markov mobility (memory 0.5) and generate
@@ -28,7 +29,7 @@
 //!   VR_LS, latency, throughput, load balance and energy per episode.
 //!
 //! Presets are the paper's Table 3 rows `<map>/<variant>` with their p/σ/λ/ρ exactly
-//! (`../shared/research/method.md`), plus uavmec.md §9.2's "Other" column for the two variants
+//! (listed in the `PRESETS` table below), plus uavmec.md §9.2's "Other" column for the two variants
 //! it defines: `critical` (w_LS = 100, LS deadlines U[20, 40] ms) and `extreme` (bursts on, the
 //! high-rise channel at 150 m).
 
