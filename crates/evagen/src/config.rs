@@ -10,8 +10,10 @@ use serde::{Deserialize, Serialize};
 use toml::Value;
 
 use crate::bonus::{BonusKind, MaceConfig};
+use crate::cmimc::CmimcConfig;
 use crate::error::{Error, nearest};
 use crate::eva::config::EvaConfig;
+use crate::explaboff::ExplabOffConfig;
 use crate::nn::NetConfig;
 use crate::ppo::loss::ValueLoss;
 use crate::recipe::Recipe;
@@ -156,6 +158,10 @@ pub struct Config {
     pub eva: EvaConfig,
     /// MACE's bonus settings (read when the run has MACE's bonus).
     pub mace: MaceConfig,
+    /// CMiMC's settings (read by the `cmimc` recipe; its messages use `[eva]`'s channel keys).
+    pub cmimc: CmimcConfig,
+    /// ExplabOff's settings (read by the `explaboff` recipe).
+    pub explaboff: ExplabOffConfig,
 }
 
 impl Default for Config {
@@ -180,6 +186,8 @@ impl Default for Config {
             bonus: BonusKind::None,
             eva: EvaConfig::default(),
             mace: MaceConfig::default(),
+            cmimc: CmimcConfig::default(),
+            explaboff: ExplabOffConfig::default(),
         }
     }
 }
@@ -437,8 +445,16 @@ impl Config {
                 &format!("must be at least one rollout batch, n_envs × rollout_len = {}", self.batch_steps()),
             ));
         }
-        if Recipe::by_name(&self.algo)?.eva().is_some() {
+        let recipe = Recipe::by_name(&self.algo)?;
+        if recipe.eva().is_some() {
             self.eva.validate(&self.network)?;
+        }
+        if recipe.extension == crate::recipe::ExtensionKind::Cmimc {
+            self.cmimc.validate()?;
+            self.eva.validate_channel()?;
+        }
+        if recipe.extension == crate::recipe::ExtensionKind::ExplabOff {
+            self.explaboff.validate()?;
         }
         if self.bonus()? == BonusKind::Mace {
             self.mace.validate()?;

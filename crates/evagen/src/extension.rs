@@ -6,8 +6,9 @@
 //! An iteration: for each env step, [`Extension::perceive`] writes the actor inputs of every
 //! agent of every env; after the rollout, [`Extension::before_advantages`] (intrinsic rewards),
 //! GAE, then [`Extension::after_advantages`] (sample weights, weighted minibatch sampling,
-//! the extension's own learning); in the update, [`Extension::aux_loss`] per minibatch and
-//! [`Extension::after_optimizer_step`] after each step; [`Extension::state`] and
+//! the extension's own learning); in the update, [`Extension::aux_loss`] and
+//! [`Extension::input_gradients`] per minibatch and [`Extension::after_optimizer_step`] after
+//! each step; [`Extension::column_values`] at the end; [`Extension::state`] and
 //! [`Extension::restore`] carry what it trains through checkpoints. Every hook but the first
 //! two defaults to doing nothing.
 //!
@@ -74,6 +75,38 @@ pub trait Extension: Send {
     /// An extra term of one minibatch's loss.
     fn aux_loss(&self, _mb: &MiniBatch) -> Option<Tensor<1>> {
         None
+    }
+
+    /// Whether [`Self::input_gradients`] wants the PPO loss's gradient with respect to the
+    /// actor inputs (an extension whose perception is trained through the policy).
+    fn wants_input_gradients(&self) -> bool {
+        false
+    }
+
+    /// After each minibatch's PPO gradient, before the optimizer step: row r of the minibatch
+    /// is rollout sample `samples[r]` (a sample drawn twice has two rows) and `d_input
+    /// [rows × actor_dim]` the gradient of the minibatch's mean PPO loss with respect to its
+    /// actor input. The extension may rewrite `rollout.actor_in` (the inputs of its updated
+    /// perception) for the minibatches that follow. Only called when
+    /// [`Self::wants_input_gradients`].
+    fn input_gradients(
+        &mut self,
+        _samples: &[usize],
+        _d_input: &[f32],
+        _rollout: &mut Rollout,
+    ) -> Result<(), Error> {
+        Ok(())
+    }
+
+    /// Names of the extension's own `train.csv` columns (after every other column).
+    fn columns(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    /// This iteration's values of [`Self::columns`] (`None`: nothing to report yet), read once
+    /// at the end of every iteration.
+    fn column_values(&mut self) -> Vec<Option<f32>> {
+        Vec::new()
     }
 
     /// After every optimizer step of the actor-critic.

@@ -5,6 +5,8 @@
 //! - [`ppo`]: rollout storage, GAE, value normalisation, the clipped loss;
 //! - [`components`], [`extension`] and [`recipe`]: critic inputs, the batched hooks an
 //!   algorithm adds to PPO, and the table of algorithms;
+//! - [`eva`], [`bonus`], [`cmimc`], [`explaboff`]: EVA-Gen, MACE's bonus and the CMiMC and
+//!   ExplabOff baselines, with [`mi`], their mutual-information estimators;
 //! - [`config`], [`trainer`], [`checkpoint`], [`run`]: the experiment runner.
 //!
 //! The environments live in [`envs`] (the `evagen-envs` crate).
@@ -19,12 +21,15 @@ pub use evagen_envs as envs;
 
 pub mod bonus;
 pub mod checkpoint;
+pub mod cmimc;
 pub mod components;
 pub mod config;
 pub mod device;
 pub mod error;
 pub mod eva;
+pub mod explaboff;
 pub mod extension;
+pub mod mi;
 pub mod model;
 pub mod nn;
 pub mod ppo;

@@ -1,8 +1,9 @@
 //! Algorithms as recipes: a critic input ([`crate::components`]), an extension of the PPO
 //! core ([`crate::extension`]) and an exploration bonus ([`crate::bonus`]).
 //!
-//! [`RECIPES`] is the single table of every algorithm. Later algorithms (CMiMC, ExplabOff) add
-//! a variant to [`ExtensionKind`], its [`crate::extension::Extension`], and a row here. EVA-Gen's extension names its three switchable components ([`EvaKinds`], run by
+//! [`RECIPES`] is the single table of every algorithm; a new one adds a variant to
+//! [`ExtensionKind`], its [`crate::extension::Extension`], and a row here. EVA-Gen's extension
+//! names its three switchable components ([`EvaKinds`], run by
 //! [`crate::eva::learner::EvaGen`]); each ablation swaps exactly one of them (docs/method.md,
 //! "Ablations").
 
@@ -74,6 +75,10 @@ pub enum ExtensionKind {
     Observation,
     /// EVA-Gen with these components.
     EvaGen(EvaKinds),
+    /// CMiMC's local and collaborative views with their MI term ([`crate::cmimc`]).
+    Cmimc,
+    /// ExplabOff's MI bonus on superior and inferior experience ([`crate::explaboff`]).
+    ExplabOff,
 }
 
 /// One algorithm: a name, a critic input, an extension and a bonus.
@@ -103,6 +108,8 @@ pub const RECIPES: &[Recipe] = &[
     Recipe { name: "eva-gen-wo-bf",  critic: C::Latent,      bonus: B::None, extension: X::EvaGen(EvaKinds { sampling: SamplingKind::Uniform, ..EVA }) },
     Recipe { name: "eva-gen-wo-cib", critic: C::Latent,      bonus: B::None, extension: X::EvaGen(EvaKinds { messages: CibKind::Deterministic, ..EVA }) },
     Recipe { name: "eva-gen-wo-rsr", critic: C::Latent,      bonus: B::None, extension: X::EvaGen(EvaKinds { rectify: RectifyKind::None, ..EVA }) },
+    Recipe { name: "cmimc",          critic: C::GlobalState, bonus: B::None, extension: X::Cmimc },
+    Recipe { name: "explaboff",      critic: C::GlobalState, bonus: B::None, extension: X::ExplabOff },
 ];
 
 impl Recipe {
@@ -138,7 +145,7 @@ impl Recipe {
     pub fn eva(&self) -> Option<EvaKinds> {
         match self.extension {
             ExtensionKind::EvaGen(kinds) => Some(kinds),
-            ExtensionKind::Observation => None,
+            _ => None,
         }
     }
 

@@ -89,3 +89,10 @@ fn eva_gen_solves_the_corridor() {
 fn eva_gen_solves_the_corridor_from_its_belief_alone() {
     check("eva-gen", &["eva.aux_batch=128", "eva.actor_input=belief"]);
 }
+
+/// CMiMC at its defaults: the actor sees [h_i, e_i, o_i, id], the views trained through the PPO
+/// loss's input gradient and the MI term (α = 0.2, λ_MI = 100).
+#[test]
+fn cmimc_solves_the_corridor() {
+    check("cmimc", &[]);
+}

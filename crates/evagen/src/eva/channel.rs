@@ -68,6 +68,7 @@ impl Channel {
     pub fn transmit(&self, rng: &mut impl Rng, r: &mut Reception) -> usize {
         let (n, d) = (r.fraction.len(), r.noise.len() / r.fraction.len());
         let mut dropped = 0;
+        r.pair_noise.fill(0.0);
         for i in 0..n {
             let (mix, noise) = (&mut r.mix[i * n..(i + 1) * n], &mut r.noise[i * d..(i + 1) * d]);
             mix.fill(0.0);
@@ -79,9 +80,11 @@ impl Channel {
                     continue;
                 }
                 mix[j] = 1.0;
-                for m in noise.iter_mut() {
+                let pair = &mut r.pair_noise[(i * n + j) * d..(i * n + j + 1) * d];
+                for (m, p) in noise.iter_mut().zip(pair) {
                     let e: f32 = if self.noise_std > 0.0 { StandardNormal.sample(rng) } else { 0.0 };
-                    *m += self.noise_std * e;
+                    *p = self.noise_std * e;
+                    *m += *p;
                 }
             }
             let received: f32 = mix.iter().sum();
@@ -103,12 +106,20 @@ pub struct Reception {
     pub noise: Vec<f32>,
     /// `[N]`: fraction of the N messages received.
     pub fraction: Vec<f32>,
+    /// `[N × N × d]`: the corruption of the message receiver i got from sender j (zero for its
+    /// own and for lost ones), for messengers that weigh senders one by one.
+    pub pair_noise: Vec<f32>,
 }
 
 impl Reception {
     /// An empty reception of N agents with d-dimensional messages.
     pub fn new(n: usize, d: usize) -> Self {
-        Reception { mix: vec![0.0; n * n], noise: vec![0.0; n * d], fraction: vec![0.0; n] }
+        Reception {
+            mix: vec![0.0; n * n],
+            noise: vec![0.0; n * d],
+            fraction: vec![0.0; n],
+            pair_noise: vec![0.0; n * n * d],
+        }
     }
 
     /// Every receiver's context `[N × (d + 1)]` (message mean, fraction received) for the

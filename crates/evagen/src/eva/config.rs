@@ -205,21 +205,27 @@ impl EvaConfig {
             self.acting_ema,
             "must be in [0, 1]",
         )?;
-        check((0.0..=1.0).contains(&self.drop_prob), "eva.drop_prob", self.drop_prob, "must be in [0, 1]")?;
-        check(self.noise_std >= 0.0, "eva.noise_std", self.noise_std, "must be >= 0")?;
         check(
             self.rho_min > 0.0 && self.rho_min <= self.rho_max && self.rho_max.is_finite(),
             "eva.rho_min",
             self.rho_min,
             "must satisfy 0 < rho_min <= rho_max < inf",
         )?;
+        check(self.rho_lambda > 0.0, "eva.rho_lambda", self.rho_lambda, "must be > 0")?;
+        self.validate_channel()
+    }
+
+    /// Checks the channel's keys (shared by every messenger: EVA-Gen's CIB and CMiMC's views).
+    pub fn validate_channel(&self) -> Result<(), Error> {
+        check(self.msg_dim >= 1, "eva.msg_dim", self.msg_dim, "must be at least 1")?;
+        check((0.0..=1.0).contains(&self.drop_prob), "eva.drop_prob", self.drop_prob, "must be in [0, 1]")?;
+        check(self.noise_std >= 0.0, "eva.noise_std", self.noise_std, "must be >= 0")?;
         check(
             self.msg_bits <= 16,
             "eva.msg_bits",
             self.msg_bits,
             "must lie in 0..=16 (0: as many as B allows)",
-        )?;
-        check(self.rho_lambda > 0.0, "eva.rho_lambda", self.rho_lambda, "must be > 0")
+        )
     }
 
     /// This config on an env whose own links lose a message with probability `link_loss`

@@ -32,6 +32,19 @@ struct Worker {
     actor_grads: Vec<f32>,
     critic_grads: Vec<Vec<f32>>,
     sums: LossSums,
+    /// With `Job::input_grads`: the rollout sample of every row run and the loss's gradient
+    /// with respect to its actor input, pass after pass.
+    inputs: InputGradients,
+    d_pass: Vec<f32>,
+}
+
+/// The PPO loss's gradient with respect to the actor inputs of a minibatch's rows.
+#[derive(Debug, Default)]
+pub struct InputGradients {
+    /// The rollout sample of every row.
+    pub samples: Vec<usize>,
+    /// `[rows × actor_in]`.
+    pub d_input: Vec<f32>,
 }
 
 /// What one piece of a minibatch needs besides its units.
@@ -45,6 +58,7 @@ struct Job<'a> {
     coefs: &'a LossCoefs,
     scale: f32,
     rows_per_pass: usize,
+    input_grads: bool,
 }
 
 /// Samples a worker runs forward and backward at a time: a piece is cut into passes of at most
@@ -56,6 +70,8 @@ impl Worker {
     /// Adds the gradient of `units`' part of the loss to zeroed gradients, pass by pass.
     fn run(&mut self, job: &Job<'_>, units: &[(usize, usize)]) {
         self.sums = LossSums::default();
+        self.inputs.samples.clear();
+        self.inputs.d_input.clear();
         reset(&mut self.actor_grads, job.actor.len());
         self.critic_grads.resize_with(job.critic.len(), Vec::new);
         for (g, net) in self.critic_grads.iter_mut().zip(job.critic) {
@@ -84,7 +100,12 @@ impl Worker {
             weights: &b.weights,
         };
         policy_grad(&samples, job.coefs, job.scale, &mut self.d_logits, &mut self.sums);
-        job.actor.backward(&mut self.actor, &self.d_logits, &mut self.actor_grads, None);
+        let d_pass = job.input_grads.then_some(&mut self.d_pass);
+        job.actor.backward(&mut self.actor, &self.d_logits, &mut self.actor_grads, d_pass);
+        if job.input_grads {
+            self.inputs.samples.extend_from_slice(&b.samples);
+            self.inputs.d_input.extend_from_slice(&self.d_pass);
+        }
 
         let chain = job.critic.len();
         self.critic.resize_with(chain, Tape::default);
@@ -129,6 +150,7 @@ pub struct FusedLearner {
     actor_tape: Tape,
     critic_tape: Tape,
     rows_per_pass: usize,
+    inputs: InputGradients,
 }
 
 impl FusedLearner {
@@ -144,6 +166,7 @@ impl FusedLearner {
             actor_tape: Tape::default(),
             critic_tape: Tape::default(),
             rows_per_pass: ROWS_PER_PASS,
+            inputs: InputGradients::default(),
         }
     }
 
@@ -176,7 +199,10 @@ impl FusedLearner {
 
     /// Computes the gradient of the PPO loss of the minibatch `units` of `rollout` (see
     /// [`HostBatch::fill`]), the mean over its samples as [`super::loss::ppo_loss`], for
-    /// [`FusedLearner::clip_and_register`]; returns the loss sums and the sample count.
+    /// [`FusedLearner::clip_and_register`]; returns the loss sums and the sample count. With
+    /// `input_grads` the gradient with respect to the actor inputs is kept too
+    /// ([`FusedLearner::input_gradients`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn gradients(
         &mut self,
         rollout: &Rollout,
@@ -185,6 +211,7 @@ impl FusedLearner {
         old_values: &[f32],
         targets: &[f32],
         coefs: &LossCoefs,
+        input_grads: bool,
     ) -> (LossSums, usize) {
         let samples = rollout.dims.agents * len * units.len();
         let job = Job {
@@ -197,6 +224,7 @@ impl FusedLearner {
             coefs,
             scale: 1.0 / samples as f32,
             rows_per_pass: self.rows_per_pass,
+            input_grads,
         };
         let pieces: Vec<&[(usize, usize)]> = units.chunks(units.len().div_ceil(self.workers.len())).collect();
         let busy = &mut self.workers[..pieces.len()];
@@ -214,7 +242,18 @@ impl FusedLearner {
             }
             sums.add(&w.sums);
         }
+        self.inputs.samples.clear();
+        self.inputs.d_input.clear();
+        for w in busy.iter().filter(|_| input_grads) {
+            self.inputs.samples.extend_from_slice(&w.inputs.samples);
+            self.inputs.d_input.extend_from_slice(&w.inputs.d_input);
+        }
         (sums, samples)
+    }
+
+    /// The actor-input gradient of the last [`Self::gradients`] call that asked for it.
+    pub fn input_gradients(&self) -> &InputGradients {
+        &self.inputs
     }
 
     /// Scales the last gradient so that its global L2 norm is at most `max_norm` (as
@@ -273,7 +312,8 @@ mod tests {
     }
 
     /// The fused learner's gradient (cut into `parts`) equals burn's autodiff of the same
-    /// minibatch, parameter by parameter, and so do the loss means. With `chain` the critic is
+    /// minibatch, parameter by parameter and with respect to every actor input, and so do the
+    /// loss means. With `chain` the critic is
     /// two nets, the first's outputs feeding the second (EVA-Gen's encoder → head).
     fn matches_autodiff(c: NetConfig, chain: bool, parts: usize, rows_per_pass: usize) {
         let hidden = if c.gru { c.hidden } else { 0 };
@@ -306,11 +346,12 @@ mod tests {
 
         let mut fused = FusedLearner::new(&actor, &critic.iter().collect::<Vec<_>>(), parts)
             .with_rows_per_pass(rows_per_pass);
-        let (sums, samples) = fused.gradients(&r, &units, len, &values, &targets, &coefs);
+        let (sums, samples) = fused.gradients(&r, &units, len, &values, &targets, &coefs, true);
         let mut got = GradientsParams::new();
         fused.clip_and_register(f32::INFINITY, &Device::flex(), &mut got);
 
-        let mb = MiniBatch::gather(&r, &units, len, &values, &targets, &device);
+        let mut mb = MiniBatch::gather(&r, &units, len, &values, &targets, &device);
+        mb.actor_in = mb.actor_in.require_grad();
         let (actor_rec, critic_rec) = match &mb.recurrence {
             Some((a, c)) => (Some(a.clone()), Some(c.clone())),
             None => (None, None),
@@ -324,6 +365,23 @@ mod tests {
         let total = terms.total.clone().into_scalar::<f32>();
         let mut want = terms.total.backward();
         assert!((sums.means(samples, &coefs)[0] - total).abs() < 1e-5 * (1.0 + total.abs()));
+        let inputs = fused.input_gradients();
+        let mut rows = inputs.samples.clone();
+        rows.sort_unstable();
+        let mut expected = mb.samples.clone();
+        expected.sort_unstable();
+        assert_eq!(rows, expected, "every row's sample, once");
+        let d_want: Vec<f32> = mb.actor_in.grad(&want).unwrap().into_data().try_into_vec().unwrap();
+        for (r, &k) in inputs.samples.iter().enumerate() {
+            let w = mb.samples.iter().position(|&s| s == k).unwrap();
+            for f in 0..4 {
+                let (a, b) = (inputs.d_input[r * 4 + f], d_want[w * 4 + f]);
+                assert!(
+                    (a - b).abs() < 1e-6 + 2e-4 * b.abs(),
+                    "sample {k} input {f}: fused {a} vs autodiff {b}"
+                );
+            }
+        }
         for net in std::iter::once(&actor).chain(&critic) {
             let want = GradientsParams::from_module(&mut want, net);
             for id in list_param_ids(net) {

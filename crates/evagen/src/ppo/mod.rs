@@ -42,6 +42,8 @@ pub struct MiniBatch {
     pub targets: Tensor<1>,
     /// GRU context of the actor and the critic (with a GRU only).
     pub recurrence: Option<(Recurrence, Recurrence)>,
+    /// The rollout sample of every row `[N·L·B]`.
+    pub samples: Vec<usize>,
 }
 
 /// One minibatch gathered on the host from a rollout, rows agent-major as in [`MiniBatch`];
@@ -72,6 +74,8 @@ pub struct HostBatch {
     pub critic_h0: Vec<f32>,
     /// 0 where a row starts an episode, else 1 `[N·L·B]`.
     pub keep: Vec<f32>,
+    /// The rollout sample of every row `[N·L·B]`.
+    pub samples: Vec<usize>,
 }
 
 impl HostBatch {
@@ -102,6 +106,7 @@ impl HostBatch {
         }
         self.unavailable.clear();
         self.actions.clear();
+        self.samples.clear();
         for i in 0..d.agents {
             for &(c, e) in units {
                 let k = rollout.index(c * len, e, i);
@@ -118,6 +123,7 @@ impl HostBatch {
                     self.unavailable
                         .extend(rollout.avail[k * d.actions..(k + 1) * d.actions].iter().map(|ok| !ok));
                     self.actions.push(rollout.actions[k] as i64);
+                    self.samples.push(k);
                     self.old_log_probs.push(rollout.log_probs[k]);
                     self.advantages.push(rollout.advantages[k]);
                     self.weights.push(rollout.weights[k]);
@@ -167,6 +173,7 @@ impl MiniBatch {
             old_values: t1(g.old_values),
             targets: t1(g.targets),
             recurrence,
+            samples: g.samples,
         }
     }
 

@@ -70,7 +70,7 @@ fn opt(x: Option<f32>) -> String {
     x.map_or(String::new(), |v| v.to_string())
 }
 
-pub(super) fn train_header(metrics: &[&str]) -> Vec<String> {
+pub(super) fn train_header(metrics: &[&str], extension: &[&str]) -> Vec<String> {
     let mut h: Vec<String> =
         ["env_steps", "iteration", "train/episodes", "train/success_rate", "train/return", "train/length"]
             .map(String::from)
@@ -82,6 +82,7 @@ pub(super) fn train_header(metrics: &[&str]) -> Vec<String> {
     );
     h.extend(EVA_COLUMNS.map(String::from));
     h.extend(BONUS_COLUMNS.map(String::from));
+    h.extend(extension.iter().map(|c| c.to_string()));
     h
 }
 
@@ -147,6 +148,7 @@ pub(super) fn train_row(s: &IterStats, n_metrics: usize) -> Vec<String> {
     row.extend((0..EVA_COLUMNS.len()).map(|k| opt(eva.and_then(|e| e[k]))));
     let bonus = s.bonus.map(|b| [b.extrinsic, b.novelty, b.hindsight, b.keys_seen]);
     row.extend((0..BONUS_COLUMNS.len()).map(|k| opt(bonus.map(|b| b[k]))));
+    row.extend(s.extension.iter().map(|v| opt(*v)));
     row
 }
 

@@ -277,7 +277,7 @@ pub fn train(
         }),
     )?;
     let metrics = trainer.metric_names();
-    append_row(&dir.join("train.csv"), &train_header(metrics))?;
+    append_row(&dir.join("train.csv"), &train_header(metrics, trainer.extension_columns()))?;
     append_row(&dir.join("eval.csv"), &eval_header(metrics))?;
     append_row(
         &dir.join("perf.csv"),
@@ -415,7 +415,8 @@ fn drive(
     let config = trainer.config().clone();
     let total = config.steps;
     let n_metrics = trainer.metric_names().len();
-    let (train_cols, eval_cols) = (train_header(trainer.metric_names()), eval_header(trainer.metric_names()));
+    let train_cols = train_header(trainer.metric_names(), trainer.extension_columns());
+    let eval_cols = eval_header(trainer.metric_names());
     let log_eval = |row: Vec<String>| -> Result<(), Error> {
         append_row(&dir.join("eval.csv"), &row)?;
         append_jsonl(&dir, "eval", &eval_cols, &row)

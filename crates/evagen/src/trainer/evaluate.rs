@@ -4,7 +4,7 @@ use burn::module::Module;
 use rand::{RngCore, SeedableRng};
 
 use super::rollout::{each_policy, reset_hidden, transpose};
-use super::{EVA_STREAM, EVAL_ACTION_STREAM, EVAL_STREAM, EpisodeSummary, Trainer};
+use super::{EVAL_ACTION_STREAM, EVAL_STREAM, EXTENSION_STREAM, EpisodeSummary, Trainer};
 use crate::config::EvalPolicy;
 use crate::envs::{EnvRng, EpisodeMetrics, MultiAgentEnv, VecEnv, Views, derive_seed, env_rng};
 use crate::error::Error;
@@ -31,7 +31,7 @@ impl Trainer {
             h: vec![0.0; n * envs * self.rollout.dims.hidden],
             inputs: vec![0.0; envs * n * self.rollout.dims.actor_in],
             actions: vec![0; envs * n],
-            noise: EnvRng::seed_from_u64(derive_seed(eval_seed, EVA_STREAM)),
+            noise: EnvRng::seed_from_u64(derive_seed(eval_seed, EXTENSION_STREAM)),
             act_rng: EnvRng::seed_from_u64(derive_seed(eval_seed, EVAL_ACTION_STREAM)),
         }
     }

@@ -23,18 +23,21 @@ use burn::tensor::Device;
 use rand::SeedableRng;
 
 use crate::bonus::{BonusKind, Mace};
+use crate::cmimc::Cmimc;
 use crate::components::CriticInput;
 use crate::config::Config;
 use crate::device::device;
 use crate::envs::{EnvError, EnvRng, EnvSpec, MultiAgentEnv, VecEnv, derive_seed, make_env};
 use crate::error::Error;
+use crate::eva::channel::Channel;
 use crate::eva::learner::EvaGen;
+use crate::explaboff::ExplabOff;
 use crate::extension::{Extension, Observation};
 use crate::model::{ActorCritic, Critic};
 use crate::nn::Init;
 use crate::ppo::fused::FusedLearner;
 use crate::ppo::{Dims, Rollout, ValueNorm};
-use crate::recipe::Recipe;
+use crate::recipe::{ExtensionKind, Recipe};
 
 pub use stats::{EpisodeSummary, IterStats, LossStats, Timing};
 
@@ -51,7 +54,8 @@ const INIT_STREAM: u64 = 1;
 const TRAIN_STREAM: u64 = 2;
 const ENV_STREAM: u64 = 3;
 const EVAL_STREAM: u64 = 4;
-const EVA_STREAM: u64 = 5;
+/// The extension's own stream (EVA-Gen's learner, CMiMC's and ExplabOff's draws).
+const EXTENSION_STREAM: u64 = 5;
 const EVAL_ACTION_STREAM: u64 = 6;
 const BONUS_STREAM: u64 = 7;
 
@@ -117,9 +121,10 @@ impl Trainer {
         let c = &config.network;
         let mut init_rng = EnvRng::seed_from_u64(derive_seed(config.seed, INIT_STREAM));
         let latent = recipe.eva().map(|_| config.eva.latent(c));
-        let actor_in = match recipe.eva() {
-            Some(_) => config.eva.actor_dim(&spec),
-            None => Observation::new(&spec).actor_dim(),
+        let actor_in = match recipe.extension {
+            ExtensionKind::EvaGen(_) => config.eva.actor_dim(&spec),
+            ExtensionKind::Cmimc => Cmimc::actor_dim(&config.cmimc, &spec),
+            ExtensionKind::Observation | ExtensionKind::ExplabOff => Observation::new(&spec).actor_dim(),
         };
         let mut init = Init::new(&mut init_rng, &train_device);
         let model = ActorCritic::new(
@@ -133,8 +138,9 @@ impl Trainer {
         )?;
         let samples = config.rollout_len * config.n_envs * spec.n_agents;
         let eva = config.eva.over_links(probe.message_loss());
-        let mut ext: Box<dyn Extension> = match (recipe.eva(), &model.critic) {
-            (Some(kinds), Critic::Latent(lc)) => Box::new(EvaGen::new(
+        let ext_seed = derive_seed(config.seed, EXTENSION_STREAM);
+        let mut ext: Box<dyn Extension> = match (recipe.extension, &model.critic) {
+            (ExtensionKind::EvaGen(kinds), Critic::Latent(lc)) => Box::new(EvaGen::new(
                 &mut init,
                 &spec,
                 &eva,
@@ -142,7 +148,36 @@ impl Trainer {
                 kinds,
                 &lc.encoder,
                 samples,
-                derive_seed(config.seed, EVA_STREAM),
+                ext_seed,
+                &device,
+                &train_device,
+            )?),
+            (ExtensionKind::Cmimc, _) => {
+                eva.check_budget(spec.n_agents)?;
+                let channel = Channel { drop_prob: eva.drop_prob as f32, noise_std: eva.noise_std as f32 };
+                Box::new(Cmimc::new(
+                    &mut init,
+                    &spec,
+                    &config.cmimc,
+                    c,
+                    channel,
+                    eva.msg_dim,
+                    eva.bits_per_dim(spec.n_agents),
+                    config.ppo.lr,
+                    samples,
+                    ext_seed,
+                    &device,
+                    &train_device,
+                )?)
+            }
+            (ExtensionKind::ExplabOff, _) => Box::new(ExplabOff::new(
+                &mut init,
+                &spec,
+                &config.explaboff,
+                c,
+                config.n_envs,
+                config.rollout_len,
+                ext_seed,
                 &device,
                 &train_device,
             )?),
@@ -223,6 +258,11 @@ impl Trainer {
     /// Names of the env's episode metrics.
     pub fn metric_names(&self) -> &'static [&'static str] {
         self.metric_names
+    }
+
+    /// Names of the extension's own `train.csv` columns (none for most recipes).
+    pub fn extension_columns(&self) -> &'static [&'static str] {
+        self.ext.columns()
     }
     /// Env steps done.
     pub fn env_steps(&self) -> u64 {
@@ -313,6 +353,7 @@ impl Trainer {
             timing,
             eva: after.eva,
             bonus,
+            extension: self.ext.column_values(),
         })
     }
 

@@ -117,4 +117,6 @@ pub struct IterStats {
     pub eva: Option<EvaStats>,
     /// The rollout's reward means, extrinsic and intrinsic (runs with a bonus only).
     pub bonus: Option<BonusStats>,
+    /// The extension's own columns' values ([`crate::extension::Extension::columns`]).
+    pub extension: Vec<Option<f32>>,
 }

@@ -58,12 +58,13 @@ impl Trainer {
     }
 
     /// burn's autodiff of one minibatch's loss: the loss means (total, policy, value, entropy,
-    /// KL, clip fraction), the gradients clipped to `max_norm`, and the norm before clipping.
+    /// KL, clip fraction), the gradients clipped to `max_norm`, the norm before clipping, and,
+    /// when the extension wants them, the gradients with respect to the actor inputs.
     pub(super) fn autodiff_gradients(
         &self,
         mb: &MiniBatch,
         max_norm: f32,
-    ) -> ([f32; 6], GradientsParams, f32) {
+    ) -> ([f32; 6], GradientsParams, f32, Option<Vec<f32>>) {
         let terms = self.loss(mb);
         let scalars: Vec<f32> = Tensor::cat(
             vec![
@@ -79,9 +80,14 @@ impl Trainer {
         .into_data()
         .try_into_vec()
         .expect("f32 losses");
-        let mut grads = GradientsParams::from_grads(terms.total.backward(), &self.model);
+        let grads = terms.total.backward();
+        let d_input = self.ext.wants_input_gradients().then(|| {
+            let d = mb.actor_in.grad(&grads).expect("the actor inputs require a gradient");
+            d.into_data().convert::<f32>().try_into_vec().expect("f32 gradient")
+        });
+        let mut grads = GradientsParams::from_grads(grads, &self.model);
         let grad_norm = clip_global_norm(&mut grads, &self.model, max_norm);
-        (scalars.try_into().expect("six loss terms"), grads, grad_norm)
+        (scalars.try_into().expect("six loss terms"), grads, grad_norm, d_input)
     }
 
     /// The PPO loss terms of one minibatch under the current model, with the aux term.
@@ -113,6 +119,7 @@ impl Trainer {
         let mut order = UnitOrder::new(d, len, sampling);
         let per_batch = order.units.len().div_ceil(p.minibatches);
         let coefs = self.coefs();
+        let input_grads = self.ext.wants_input_gradients();
         let mut sum = [0.0f64; 6];
         let mut count = 0;
         for _ in 0..p.epochs {
@@ -120,14 +127,25 @@ impl Trainer {
                 let max_norm = p.max_grad_norm as f32;
                 let (scalars, grads, grad_norm) = match &mut self.fused {
                     Some(f) => {
-                        let (sums, samples) =
-                            f.gradients(&self.rollout, chunk, len, &old_values, &targets, &coefs);
+                        let (sums, samples) = f.gradients(
+                            &self.rollout,
+                            chunk,
+                            len,
+                            &old_values,
+                            &targets,
+                            &coefs,
+                            input_grads,
+                        );
                         let mut grads = GradientsParams::new();
                         let norm = f.clip_and_register(max_norm, &self.device, &mut grads);
+                        if input_grads {
+                            let inputs = f.input_gradients();
+                            self.ext.input_gradients(&inputs.samples, &inputs.d_input, &mut self.rollout)?;
+                        }
                         (sums.means(samples, &coefs), grads, norm)
                     }
                     None => {
-                        let mb = MiniBatch::gather(
+                        let mut mb = MiniBatch::gather(
                             &self.rollout,
                             chunk,
                             len,
@@ -135,7 +153,14 @@ impl Trainer {
                             &targets,
                             &self.train_device,
                         );
-                        self.autodiff_gradients(&mb, max_norm)
+                        if input_grads {
+                            mb.actor_in = mb.actor_in.require_grad();
+                        }
+                        let (scalars, grads, norm, d_input) = self.autodiff_gradients(&mb, max_norm);
+                        if let Some(d) = d_input {
+                            self.ext.input_gradients(&mb.samples, &d, &mut self.rollout)?;
+                        }
+                        (scalars, grads, norm)
                     }
                 };
                 for (name, value) in ["total", "policy", "value", "entropy"].iter().zip(&scalars) {
