@@ -4,7 +4,8 @@
 # `workers` at a time (one heavy job per core), skipping finished ones.
 # Usage: scripts/uavmec_baselines.sh [STEPS [SEEDS [ENVS [ALGOS [WORKERS]]]]]
 #   defaults: 1000000 "0 1 2" "urban/base emergency/base dense/base" "mappo ippo" 2;
-#   OUT defaults to runs/uavmec, BIN to target/release/evagen.
+#   OUT defaults to runs/uavmec, BIN to target/release/evagen; EXTRA adds train arguments
+#   (e.g. EXTRA="--set eval_interval=50000").
 # Then: scripts/eval_columns.sh "eval/sr_ls eval/vr_ls eval/return" $OUT, evagen plot $OUT/<map>/<variant>
 #   --column sr_ls --out F.png, evagen report $OUT/<map>/<variant> and evagen baseline ENVS.
 set -euo pipefail
@@ -18,8 +19,8 @@ bin=${BIN:-target/release/evagen}
 
 source "$(dirname "$0")/grid_pool.sh"
 launch() {
-  "$bin" train --config configs/uavmec.toml --env "$1" --algo "$2" --seed "$3" --steps "$steps" --out "$out"
+  "$bin" train --config configs/uavmec.toml --env "$1" --algo "$2" --seed "$3" --steps "$steps" --out "$out" ${EXTRA:-}
 }
 export -f launch
-export out steps bin
+export out steps bin EXTRA
 grid_pool "$envs" "$algos" "$seeds" "$workers"
