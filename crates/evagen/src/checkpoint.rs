@@ -10,6 +10,11 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use burn::module::Module;
+use burn::optim::ModuleOptimizer;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+
 use crate::error::Error;
 
 const MAGIC: &[u8; 8] = b"EVGNCKPT";
@@ -34,6 +39,28 @@ pub struct Parts {
     pub extension: Option<Vec<u8>>,
     /// The bonus's state (runs with a bonus only).
     pub bonus: Option<Vec<u8>>,
+}
+
+/// A module's parameters as bytes (a section of an extension's state).
+pub fn module_bytes<M: Module>(module: &M) -> Result<Vec<u8>, String> {
+    module.clone().into_record().into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string())
+}
+
+/// `module` with the parameters of [`module_bytes`]'s `bytes`; the error names `what`.
+pub fn load_module<M: Module>(module: &M, bytes: &[u8], what: &str) -> Result<M, String> {
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| format!("{what}: {e}"))?;
+    module.clone().try_load_record(record).map_err(|e| format!("{what} does not fit: {e}"))
+}
+
+/// An optimizer's state as bytes.
+pub fn optimizer_bytes(optim: &ModuleOptimizer) -> Result<Vec<u8>, String> {
+    optim.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string())
+}
+
+/// `optim` with the state of [`optimizer_bytes`]'s `bytes`; the error names `what`.
+pub fn load_optimizer(optim: &ModuleOptimizer, bytes: &[u8], what: &str) -> Result<ModuleOptimizer, String> {
+    optim.clone().from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(|e| format!("{what}: {e}"))
 }
 
 /// Length-prefixed sections: u32 count · (u64 length · bytes) × count.

@@ -570,6 +570,19 @@ mod tests {
     }
 
     #[test]
+    fn shipped_baseline_files_are_their_defaults() {
+        for algo in ["cmimc", "explaboff"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../configs/{algo}.toml"));
+            let c = Config::resolve(std::slice::from_ref(&path), &[]).unwrap();
+            assert_eq!(c, Config { algo: algo.into(), ..Config::default() }, "{algo}");
+        }
+        let m = Config::resolve(&[], &["algo=explaboff".into(), "explaboff.start=2000".into()]).unwrap_err();
+        assert!(m.to_string().contains("explaboff.start"), "{m}");
+        let m = Config::resolve(&[], &["algo=cmimc".into(), "eva.drop_prob=2".into()]).unwrap_err();
+        assert!(m.to_string().contains("eva.drop_prob"), "{m}");
+    }
+
+    #[test]
     fn eva_keys_are_checked_for_eva_recipes() {
         let m = Config::resolve(&[], &["algo=eva-gen".into(), "eva.ddim_steps=0".into()]).unwrap_err();
         assert!(m.to_string().contains("eva.ddim_steps"), "{m}");

@@ -279,3 +279,40 @@ fn sampled_evaluation_is_reproducible_and_differs_from_greedy() {
     let err = Config::resolve(&[], &["eval_policy=argmax".into()]).unwrap_err().to_string();
     assert!(err.contains("eval_policy"), "{err}");
 }
+
+/// The first row of `csv` whose `column` is filled, and how many rows are.
+fn filled(csv: &str, column: &str) -> usize {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == column).unwrap_or_else(|| panic!("no {column} in {header:?}"));
+    csv.lines().skip(1).filter(|row| !row.split(',').nth(col).unwrap().is_empty()).count()
+}
+
+/// CMiMC's views, MI critic and their optimizers travel through checkpoints (messages lost and
+/// corrupted on the way): a resumed run's logs equal the uninterrupted run's.
+#[test]
+fn a_cmimc_run_logs_its_mi_term_and_resumes_exactly() {
+    let dir = scratch("cmimc");
+    let c = config_with(0, &["algo=cmimc", "eva.drop_prob=0.3", "eva.noise_std=0.2"]);
+    let r = run::train(c, &dir, &opts(), &mut Silent).unwrap();
+    let train = read(&r.dir.join("train.csv"));
+    assert_eq!(filled(&train, "mi/jsd_loss"), 6, "every iteration trains the views");
+    let (resumed, eval) = kill_and_resume(&r.dir);
+    assert_eq!(train, resumed, "train.csv differs after resume");
+    assert_eq!(eval.lines().count(), 5, "evaluations at 0, 200, 400, 600 and the header");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// ExplabOff's estimators, buffers and running episodes travel through checkpoints: on
+/// 2m_vs_1z (episodes end within a rollout) its bonus starts at 8 good samples, and a resumed
+/// run's logs, the bonus included, equal the uninterrupted run's.
+#[test]
+fn an_explaboff_run_starts_its_bonus_and_resumes_exactly() {
+    let dir = scratch("explaboff");
+    let c = config_with(0, &["algo=explaboff", "env=2m_vs_1z/CBC", "explaboff.start=8"]);
+    let r = run::train(c, &dir, &opts(), &mut Silent).unwrap();
+    let train = read(&r.dir.join("train.csv"));
+    assert!(filled(&train, "mi/bonus") >= 2, "the bonus starts:\n{train}");
+    let (resumed, _) = kill_and_resume(&r.dir);
+    assert_eq!(train, resumed, "train.csv differs after resume");
+    std::fs::remove_dir_all(dir).unwrap();
+}

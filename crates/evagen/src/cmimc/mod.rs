@@ -38,15 +38,14 @@ mod views;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, Device, Int, Tensor, TensorData};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 use rand::SeedableRng;
 use rand::seq::index::sample;
 use serde::{Deserialize, Serialize};
 
 pub use views::{Heard, Views};
 
-use crate::checkpoint::{pack, unpack};
+use crate::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, pack, unpack};
 use crate::components::write_one_hot;
 use crate::envs::{EnvRng, EnvSpec};
 use crate::error::Error;
@@ -385,14 +384,12 @@ impl Extension for Cmimc {
     }
 
     fn state(&self) -> Result<Option<Vec<u8>>, String> {
-        let record = |r: ModuleRecord| r.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
-        let optim = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
         let sections = [
             serde_json::to_vec(&self.rng).map_err(|e| e.to_string())?,
-            record(self.views.clone().into_record())?,
-            optim(&self.views_optim)?,
-            record(self.critic.clone().into_record())?,
-            optim(&self.critic_optim)?,
+            module_bytes(&self.views)?,
+            optimizer_bytes(&self.views_optim)?,
+            module_bytes(&self.critic)?,
+            optimizer_bytes(&self.critic_optim)?,
         ];
         Ok(Some(pack(&sections.each_ref().map(|s| &s[..]))))
     }
@@ -402,25 +399,11 @@ impl Extension for Cmimc {
         let [rng, views, views_optim, critic, critic_optim] = unpack(bytes)?[..] else {
             return Err("expected 5 sections (a checkpoint of this build's CMiMC)".into());
         };
-        let record = |b: &[u8], what: &str| {
-            ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
-        };
-        let optim = |o: &ModuleOptimizer, b: &[u8], what: &str| {
-            o.clone().from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
-        };
         self.rng = serde_json::from_slice(rng).map_err(|e| format!("random stream: {e}"))?;
-        self.views = self
-            .views
-            .clone()
-            .try_load_record(record(views, "views")?)
-            .map_err(|e| format!("views do not fit: {e}"))?;
-        self.views_optim = optim(&self.views_optim, views_optim, "views optimizer")?;
-        self.critic = self
-            .critic
-            .clone()
-            .try_load_record(record(critic, "MI critic")?)
-            .map_err(|e| format!("MI critic does not fit: {e}"))?;
-        self.critic_optim = optim(&self.critic_optim, critic_optim, "MI critic optimizer")?;
+        self.views = load_module(&self.views, views, "views")?;
+        self.views_optim = load_optimizer(&self.views_optim, views_optim, "views optimizer")?;
+        self.critic = load_module(&self.critic, critic, "MI critic")?;
+        self.critic_optim = load_optimizer(&self.critic_optim, critic_optim, "MI critic optimizer")?;
         Ok(())
     }
 }

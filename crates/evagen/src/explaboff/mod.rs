@@ -27,14 +27,13 @@ pub mod split;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use split::{Sample, Split};
 
-use crate::checkpoint::{pack, unpack};
+use crate::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_bytes, pack, unpack};
 use crate::envs::{EnvRng, EnvSpec};
 use crate::error::Error;
 use crate::extension::{Extension, Observation};
@@ -337,14 +336,12 @@ impl Extension for ExplabOff {
     }
 
     fn state(&self) -> Result<Option<Vec<u8>>, String> {
-        let record = |r: ModuleRecord| r.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
-        let optim = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
         let sections = [
             serde_json::to_vec(&self.rng).map_err(|e| e.to_string())?,
-            record(self.lower.clone().into_record())?,
-            optim(&self.lower_optim)?,
-            record(self.upper.clone().into_record())?,
-            optim(&self.upper_optim)?,
+            module_bytes(&self.lower)?,
+            optimizer_bytes(&self.lower_optim)?,
+            module_bytes(&self.upper)?,
+            optimizer_bytes(&self.upper_optim)?,
             serde_json::to_vec(&self.split).map_err(|e| e.to_string())?,
             serde_json::to_vec(&self.running).map_err(|e| e.to_string())?,
         ];
@@ -356,25 +353,11 @@ impl Extension for ExplabOff {
         let [rng, lower, lower_optim, upper, upper_optim, split, running] = unpack(bytes)?[..] else {
             return Err("expected 7 sections (a checkpoint of this build's ExplabOff)".into());
         };
-        let record = |b: &[u8], what: &str| {
-            ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
-        };
-        let optim = |o: &ModuleOptimizer, b: &[u8], what: &str| {
-            o.clone().from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
-        };
         self.rng = serde_json::from_slice(rng).map_err(|e| format!("random stream: {e}"))?;
-        self.lower = self
-            .lower
-            .clone()
-            .try_load_record(record(lower, "lower bound")?)
-            .map_err(|e| format!("lower bound does not fit: {e}"))?;
-        self.lower_optim = optim(&self.lower_optim, lower_optim, "lower-bound optimizer")?;
-        self.upper = self
-            .upper
-            .clone()
-            .try_load_record(record(upper, "CLUB")?)
-            .map_err(|e| format!("CLUB does not fit: {e}"))?;
-        self.upper_optim = optim(&self.upper_optim, upper_optim, "CLUB optimizer")?;
+        self.lower = load_module(&self.lower, lower, "lower bound")?;
+        self.lower_optim = load_optimizer(&self.lower_optim, lower_optim, "lower-bound optimizer")?;
+        self.upper = load_module(&self.upper, upper, "CLUB")?;
+        self.upper_optim = load_optimizer(&self.upper_optim, upper_optim, "CLUB optimizer")?;
         self.split = serde_json::from_slice(split).map_err(|e| format!("good/bad buffers: {e}"))?;
         let running: Vec<Running> =
             serde_json::from_slice(running).map_err(|e| format!("running episodes: {e}"))?;
