@@ -6,6 +6,7 @@ mod envs;
 mod plot;
 mod render;
 mod report;
+mod sweep;
 mod train;
 
 use std::process::ExitCode;
@@ -21,8 +22,8 @@ use evagen::run::Status;
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// evagen: decentralised multi-agent RL under partial observation — train, evaluate, compare and
-/// benchmark EVA-Gen, its ablations and baselines (IPPO, MAPPO, MACE) on MACE's GridWorld and
-/// SMAC-style combat. Start with `evagen envs` and `evagen train --help`.
+/// benchmark EVA-Gen, its ablations and baselines (IPPO, MAPPO, MACE, CMiMC, ExplabOff) on
+/// MACE's GridWorld, SMAC-style combat and UAV mobile-edge computing. Start with `evagen envs` and `evagen train --help`.
 #[derive(Parser)]
 #[command(name = "evagen", version)]
 struct Cli {
@@ -52,6 +53,10 @@ enum Command {
     /// Print the config that `--config` files and `--set` overrides resolve to (every key; none
     /// given: the defaults).
     Config(train::ConfigArgs),
+    /// Grids of runs from a sweep file: list them, run one by index or all in a pool, or write a
+    /// SLURM array script.
+    #[command(subcommand)]
+    Sweep(sweep::SweepCommand),
 }
 
 #[derive(Subcommand)]
@@ -90,5 +95,6 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Eval(args) => done(train::run_eval(&args)),
         Command::Config(args) => done(train::run_config(&args)),
         Command::Bench(BenchCommand::Train(args)) => done(train::run_bench_train(&args)),
+        Command::Sweep(command) => sweep::run(&command),
     }
 }

@@ -16,7 +16,8 @@ pub struct ConfigArgs {
     /// Environment, e.g. `pass/CRB` (see `evagen envs`).
     #[arg(long)]
     env: Option<String>,
-    /// Algorithm: ippo | mappo | mace | eva-gen | eva-gen-wo-bf | eva-gen-wo-cib | eva-gen-wo-rsr.
+    /// Algorithm: ippo | mappo | mace | cmimc | explaboff | eva-gen | eva-gen-wo-bf | eva-gen-wo-cib |
+    /// eva-gen-wo-rsr.
     #[arg(long)]
     algo: Option<String>,
     /// Run seed.
@@ -72,7 +73,7 @@ pub struct TrainArgs {
 
 /// Progress over env steps: an indicatif bar with an ETA on a terminal; when stderr is not one
 /// (a cluster job's log), a plain line at most every [`LOG_EVERY`] instead.
-struct Bar {
+pub(crate) struct Bar {
     bar: ProgressBar,
     /// When the last plain line was written (`None`: the bar is drawn, or `--quiet`).
     last_line: Option<std::time::Instant>,
@@ -82,6 +83,11 @@ struct Bar {
 const LOG_EVERY: std::time::Duration = std::time::Duration::from_secs(60);
 
 impl Bar {
+    /// Removes the bar from the terminal.
+    pub(crate) fn clear(&self) {
+        self.bar.finish_and_clear();
+    }
+
     fn new(quiet: bool) -> Bar {
         use std::io::IsTerminal;
         let terminal = std::io::stderr().is_terminal();
@@ -136,25 +142,15 @@ impl Observer for Bar {
     }
 }
 
-/// `arg` as a POSIX shell word: unchanged if it holds only safe characters, else in single
-/// quotes (each `'` written as `'\''`), so that `meta.json`'s command can be pasted back.
-fn shell_quoted(arg: &str) -> String {
-    let safe = |c: char| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c);
-    if !arg.is_empty() && arg.chars().all(safe) {
-        arg.to_string()
-    } else {
-        format!("'{}'", arg.replace('\'', "'\\''"))
-    }
-}
-
 /// Runs `evagen config`: prints the config these arguments resolve to, every key included.
 pub fn run_config(args: &ConfigArgs) -> Result<()> {
     print!("{}", args.resolve()?.to_toml());
     Ok(())
 }
 
-/// Runs `evagen train`; returns how the run ended.
-pub fn run_train(args: &TrainArgs) -> Result<Status> {
+/// The options of a run started from the command line (Ctrl-C asks for a checkpoint, a second
+/// one quits) and its progress display.
+pub(crate) fn interactive(quiet: bool) -> Result<(RunOptions, Bar)> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || {
@@ -164,15 +160,12 @@ pub fn run_train(args: &TrainArgs) -> Result<Status> {
         eprintln!("\ninterrupt: writing a checkpoint after this iteration (Ctrl-C again to quit now)");
     })
     .context("installing the Ctrl-C handler")?;
-    let command = std::env::args().map(|a| shell_quoted(&a)).collect::<Vec<_>>().join(" ");
-    let opts = RunOptions { command, stop };
-    let mut bar = Bar::new(args.quiet);
-    let outcome = match &args.resume {
-        Some(dir) => run::resume(dir, args.config.steps, &opts, &mut bar)
-            .with_context(|| format!("resuming {}", dir.display()))?,
-        None => run::train(args.config.resolve()?, &args.out, &opts, &mut bar)?,
-    };
-    bar.bar.finish_and_clear();
+    let command = std::env::args().map(|a| run::shell_quoted(&a)).collect::<Vec<_>>().join(" ");
+    Ok((RunOptions { command, stop }, Bar::new(quiet)))
+}
+
+/// Prints how a run ended and where it is.
+pub(crate) fn print_outcome(outcome: &run::RunOutcome) {
     let s = &outcome.summary;
     let eval = s.final_eval.map_or(String::from("no evaluation"), |e| {
         format!("eval SR {:.3}, return {:.2}", e.success_rate, e.mean_return)
@@ -182,7 +175,19 @@ pub fn run_train(args: &TrainArgs) -> Result<Status> {
         s.status, s.env, s.algo, s.seed, s.env_steps, s.wall_s, s.sps
     );
     println!("run directory: {}", outcome.dir.display());
-    Ok(s.status)
+}
+
+/// Runs `evagen train`; returns how the run ended.
+pub fn run_train(args: &TrainArgs) -> Result<Status> {
+    let (opts, mut bar) = interactive(args.quiet)?;
+    let outcome = match &args.resume {
+        Some(dir) => run::resume(dir, args.config.steps, &opts, &mut bar)
+            .with_context(|| format!("resuming {}", dir.display()))?,
+        None => run::train(args.config.resolve()?, &args.out, &opts, &mut bar)?,
+    };
+    bar.clear();
+    print_outcome(&outcome);
+    Ok(outcome.summary.status)
 }
 
 /// Arguments of `evagen eval`.
@@ -313,11 +318,11 @@ mod tests {
 
     #[test]
     fn arguments_are_quoted_only_where_a_shell_needs_it() {
-        assert_eq!(shell_quoted("--set"), "--set");
-        assert_eq!(shell_quoted("ppo.lr=1e-3"), "ppo.lr=1e-3");
-        assert_eq!(shell_quoted("algo=\"mappo\""), "'algo=\"mappo\"'");
-        assert_eq!(shell_quoted("a b"), "'a b'");
-        assert_eq!(shell_quoted("it's"), "'it'\\''s'");
-        assert_eq!(shell_quoted(""), "''");
+        assert_eq!(run::shell_quoted("--set"), "--set");
+        assert_eq!(run::shell_quoted("ppo.lr=1e-3"), "ppo.lr=1e-3");
+        assert_eq!(run::shell_quoted("algo=\"mappo\""), "'algo=\"mappo\"'");
+        assert_eq!(run::shell_quoted("a b"), "'a b'");
+        assert_eq!(run::shell_quoted("it's"), "'it'\\''s'");
+        assert_eq!(run::shell_quoted(""), "''");
     }
 }

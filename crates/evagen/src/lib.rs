@@ -7,7 +7,8 @@
 //!   algorithm adds to PPO, and the table of algorithms;
 //! - [`eva`], [`bonus`], [`cmimc`], [`explaboff`]: EVA-Gen, MACE's bonus and the CMiMC and
 //!   ExplabOff baselines, with [`mi`], their mutual-information estimators;
-//! - [`config`], [`trainer`], [`checkpoint`], [`run`]: the experiment runner.
+//! - [`config`], [`trainer`], [`checkpoint`], [`run`]: the experiment runner; [`sweep`]: grids
+//!   of runs addressed by index (local pools, SLURM arrays).
 //!
 //! The environments live in [`envs`] (the `evagen-envs` crate).
 //!
@@ -35,6 +36,7 @@ pub mod nn;
 pub mod ppo;
 pub mod recipe;
 pub mod run;
+pub mod sweep;
 pub mod trainer;
 
 pub use config::{Config, EvalPolicy};

@@ -115,6 +115,17 @@ pub struct RunOutcome {
     pub summary: Summary,
 }
 
+/// `arg` as a POSIX shell word: unchanged if it holds only safe characters, else in single
+/// quotes (each `'` written as `'\''`), so that a command (`meta.json`'s, a batch script's) can be pasted back.
+pub fn shell_quoted(arg: &str) -> String {
+    let safe = |c: char| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c);
+    if !arg.is_empty() && arg.chars().all(safe) {
+        arg.to_string()
+    } else {
+        format!("'{}'", arg.replace('\'', "'\\''"))
+    }
+}
+
 /// `out/<task>/<preset>/<label>/seed<k>`, the label being the algorithm with any added bonus
 /// ([`Config::label`], e.g. `mappo+mace`).
 pub fn run_dir(out: &Path, config: &Config) -> PathBuf {
