@@ -1,6 +1,6 @@
 //! `evagen sweep plan|run|slurm`: a sweep file's runs by index (see `evagen::sweep`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{Context, Result, bail};
@@ -80,7 +80,7 @@ pub fn run(command: &SweepCommand) -> Result<std::process::ExitCode> {
     }
 }
 
-fn read(file: &PathBuf) -> Result<Sweep> {
+fn read(file: &Path) -> Result<Sweep> {
     Sweep::read(file).with_context(|| format!("reading sweep {}", file.display()))
 }
 
