@@ -228,6 +228,8 @@ fn slurm(args: &SlurmArgs) -> Result<()> {
     let exe = std::env::current_exe().context("locating the evagen executable")?;
     let opts = SlurmOptions { partition: args.partition.clone(), time: args.time.clone(), cpus: args.cpus };
     let script = slurm_script(&sweep, &args.file, &workdir, &exe, &opts);
+    // SLURM opens each task's log before the task runs: its directory must exist.
+    std::fs::create_dir_all(&sweep.out).with_context(|| format!("creating {}", sweep.out.display()))?;
     match &args.out {
         Some(path) => {
             std::fs::write(path, &script).with_context(|| format!("writing {}", path.display()))?;

@@ -36,6 +36,7 @@ pub mod nn;
 pub mod ppo;
 pub mod recipe;
 pub mod run;
+pub mod statistics;
 pub mod sweep;
 pub mod trainer;
 

@@ -223,7 +223,8 @@ impl Planned {
 }
 
 /// A SLURM batch script running `sweep` (read from `file`) as an array of one task per run:
-/// each task runs `evagen sweep run FILE --index $SLURM_ARRAY_TASK_ID` in `workdir`.
+/// each task runs `evagen sweep run FILE --index $SLURM_ARRAY_TASK_ID` in `workdir`. Its task
+/// logs go to `<out>/slurm-<job>_<task>.out`: that directory must exist when it is submitted.
 pub fn slurm_script(sweep: &Sweep, file: &Path, workdir: &Path, exe: &Path, slurm: &SlurmOptions) -> String {
     let mut s = String::from("#!/bin/bash\n");
     s.push_str(&format!("#SBATCH --job-name={}\n", sweep.name));
@@ -245,7 +246,6 @@ pub fn slurm_script(sweep: &Sweep, file: &Path, workdir: &Path, exe: &Path, slur
     ));
     s.push_str("set -euo pipefail\n");
     s.push_str(&format!("cd {}\n", run::shell_quoted(&workdir.display().to_string())));
-    s.push_str(&format!("mkdir -p {}\n", run::shell_quoted(&sweep.out.display().to_string())));
     s.push_str(&format!(
         "exec {} sweep run {} --index \"$SLURM_ARRAY_TASK_ID\" --quiet\n",
         run::shell_quoted(&exe.display().to_string()),
