@@ -7,6 +7,7 @@ mod plot;
 mod render;
 mod report;
 mod sweep;
+mod table;
 mod train;
 
 use std::process::ExitCode;
@@ -57,6 +58,9 @@ enum Command {
     /// SLURM array script.
     #[command(subcommand)]
     Sweep(sweep::SweepCommand),
+    /// A sweep's results in the paper's table layout (Markdown, LaTeX or CSV), with IQM,
+    /// bootstrap CIs and the probability of improvement; marl-eval JSON export.
+    Table(table::TableArgs),
 }
 
 #[derive(Subcommand)]
@@ -96,5 +100,6 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Config(args) => done(train::run_config(&args)),
         Command::Bench(BenchCommand::Train(args)) => done(train::run_bench_train(&args)),
         Command::Sweep(command) => sweep::run(&command),
+        Command::Table(args) => done(table::run(&args)),
     }
 }
