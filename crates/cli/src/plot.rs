@@ -16,6 +16,12 @@ use crate::report::{read_label, run_summaries};
 /// text with a font it is given, and a machine may have none installed.
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
+/// Makes the bundled font plotters' `sans-serif` (the bitmap backend has no other).
+pub(crate) fn register_font() -> anyhow::Result<()> {
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| anyhow::anyhow!("the bundled font is unreadable"))
+}
+
 /// Two-sided 95% quantiles of Student's t for 1..=30 degrees of freedom (beyond: 1.96).
 const T_975: [f64; 30] = [
     12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
@@ -148,8 +154,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     };
     let title = args.title.clone().unwrap_or_else(|| envs.join(", "));
     let (w, h) = (args.width, args.height);
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| anyhow::anyhow!("the bundled font is unreadable"))?;
+    register_font()?;
     if ext == "svg" {
         draw(SVGBackend::new(&args.out, (w, h)).into_drawing_area(), &bands, &title, &axis)?;
     } else {

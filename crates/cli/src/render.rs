@@ -1,4 +1,5 @@
-//! `evagen render`: one episode of an environment as an animated GIF.
+//! `evagen render`: one episode of an environment as an animated GIF, every frame under a
+//! banner with the episode's name, a step counter and the env's colour legend.
 
 use std::path::PathBuf;
 
@@ -8,6 +9,67 @@ use evagen::run::EvalOptions;
 use evagen_envs::make_env;
 use evagen_envs::render::write_gif;
 use evagen_envs::rollout::{FixedPolicy, play_episode};
+use image::RgbImage;
+use plotters::prelude::*;
+
+/// Height of the banner's title line and of each legend line.
+const LINE: u32 = 17;
+
+/// Where each legend entry goes: its (x, line), wrapped to frames `width` pixels wide.
+fn legend_layout(
+    legend: &[(&str, [u8; 3])],
+    font: &FontDesc<'_>,
+    width: u32,
+) -> anyhow::Result<Vec<(i32, u32)>> {
+    let (mut x, mut line, mut at) = (4i32, 0u32, Vec::new());
+    for (name, _) in legend {
+        let (tw, _) = font.box_size(name).map_err(|e| anyhow::anyhow!("measuring the legend: {e:?}"))?;
+        let entry = 13 + tw as i32 + 10;
+        if x > 4 && x + entry > width as i32 {
+            (x, line) = (4, line + 1);
+        }
+        at.push((x, line));
+        x += entry;
+    }
+    Ok(at)
+}
+
+/// `frames` under a banner: `title` with "step k / T", then the `legend`'s swatches on as many
+/// lines as the frame's width needs.
+fn captioned(frames: &[RgbImage], title: &str, legend: &[(&str, [u8; 3])]) -> anyhow::Result<Vec<RgbImage>> {
+    crate::plot::register_font()?;
+    let font = ("sans-serif", 13).into_font();
+    let style = TextStyle::from(font.clone()).color(&BLACK);
+    let last = frames.len().saturating_sub(1);
+    let width = frames.first().map_or(0, |f| f.width());
+    let layout = legend_layout(legend, &font, width)?;
+    let banner = LINE * (1 + layout.last().map_or(0, |(_, line)| line + 1)) + 4;
+    frames
+        .iter()
+        .enumerate()
+        .map(|(k, frame)| {
+            let (w, h) = frame.dimensions();
+            let mut pixels = vec![255u8; (w * (h + banner) * 3) as usize];
+            {
+                let root = BitMapBackend::with_buffer(&mut pixels, (w, h + banner)).into_drawing_area();
+                let draw = |e: DrawingAreaErrorKind<_>| anyhow::anyhow!("drawing the banner: {e}");
+                root.draw_text(&format!("{title} · step {k} / {last}"), &style, (4, 3)).map_err(draw)?;
+                for ((name, [r, g, b]), (x, line)) in legend.iter().zip(&layout) {
+                    let y = (LINE * (line + 1) + 3) as i32;
+                    root.draw(&Rectangle::new(
+                        [(*x, y + 2), (x + 10, y + 12)],
+                        RGBColor(*r, *g, *b).filled(),
+                    ))
+                    .map_err(draw)?;
+                    root.draw_text(name, &style, (x + 13, y)).map_err(draw)?;
+                }
+            }
+            let mut image = RgbImage::from_raw(w, h + banner, pixels).expect("w × (h + banner) pixels");
+            image::imageops::replace(&mut image, frame, 0, i64::from(banner));
+            Ok(image)
+        })
+        .collect()
+}
 
 /// A policy that needs no training.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -66,6 +128,8 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         );
     }
     let mut frames = Vec::new();
+    let mut legend: &[(&str, [u8; 3])] = &[];
+    let title;
     let (label, metrics) = match &args.run {
         Some(dir) => {
             let opts = EvalOptions {
@@ -76,6 +140,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
             let mut trained_on = String::new();
             let (steps, policy, metrics) = evagen::run::watch(dir, &opts, |env| {
                 trained_on.clone_from(&env.spec().name);
+                legend = env.legend();
                 frames.push(env.render());
             })
             .with_context(|| format!("rendering {}", dir.display()))?;
@@ -85,16 +150,20 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
                     dir.display()
                 );
             }
+            title = format!("{trained_on} at {steps} steps, {}", policy.name());
             (format!("{} ({trained_on}) at {steps} env steps, {}", dir.display(), policy.name()), metrics)
         }
         None => {
             let name = args.name.as_deref().expect("clap requires a name without --run");
             let mut env = make_env(name)?;
+            legend = env.legend();
             let metrics =
                 play_episode(env.as_mut(), args.seed, args.policy.into(), |env| frames.push(env.render()));
+            title = name.to_string();
             (name.to_string(), metrics)
         }
     };
+    let frames = captioned(&frames, &title, legend)?;
     if ext.as_deref() == Some("png") {
         frames[0].save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     } else {

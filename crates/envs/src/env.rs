@@ -115,6 +115,11 @@ pub trait MultiAgentEnv: Send {
 
     /// The current frame as an RGB image.
     fn render(&self) -> image::RgbImage;
+
+    /// What the colours of [`Self::render`]'s frames mean, as (name, RGB) pairs for a legend.
+    fn legend(&self) -> &'static [(&'static str, [u8; 3])] {
+        &[]
+    }
 }
 
 /// Writes a uniformly random legal action for every agent, given the `[N × n_actions]` masks.

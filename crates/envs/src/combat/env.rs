@@ -300,4 +300,8 @@ impl MultiAgentEnv for CombatEnv {
     fn render(&self) -> image::RgbImage {
         super::render::frame(self)
     }
+
+    fn legend(&self) -> &'static [(&'static str, [u8; 3])] {
+        super::render::LEGEND
+    }
 }

@@ -23,6 +23,17 @@ const SHIELD: Rgb<u8> = Rgb([90, 200, 240]);
 const ALLY_SHOT: Rgb<u8> = Rgb([250, 230, 60]);
 const ENEMY_SHOT: Rgb<u8> = Rgb([255, 130, 40]);
 
+/// The legend of [`frame`]'s colours.
+pub(super) const LEGEND: &[(&str, [u8; 3])] = &[
+    ("ally", ALLY.0),
+    ("enemy", ENEMY.0),
+    ("decoy", DECOY.0),
+    ("health", HEALTH.0),
+    ("shield", SHIELD.0),
+    ("ally shot", ALLY_SHOT.0),
+    ("enemy shot", ENEMY_SHOT.0),
+];
+
 /// Pixel coordinates of map point `p` (north is up).
 fn pixel(p: Vec2) -> (f32, f32) {
     (p.x * SCALE, (MAP_SIZE - p.y) * SCALE)

@@ -478,4 +478,8 @@ impl MultiAgentEnv for GridWorld {
     fn render(&self) -> image::RgbImage {
         render::frame(self)
     }
+
+    fn legend(&self) -> &'static [(&'static str, [u8; 3])] {
+        render::LEGEND
+    }
 }

@@ -18,6 +18,19 @@ const SWITCH_ON: Rgb<u8> = Rgb([255, 220, 0]);
 const DUMMY: Rgb<u8> = Rgb([170, 90, 200]);
 const COIN: Rgb<u8> = Rgb([230, 170, 20]);
 /// Agent colours, by index.
+/// The legend of [`frame`]'s colours.
+pub(super) const LEGEND: &[(&str, [u8; 3])] = &[
+    ("agent 1", AGENTS[0].0),
+    ("agent 2", AGENTS[1].0),
+    ("target room", TARGET.0),
+    ("door", DOOR_CLOSED.0),
+    ("open door", DOOR_OPEN.0),
+    ("switch", SWITCH_OFF.0),
+    ("switch on", SWITCH_ON.0),
+    ("dummy", DUMMY.0),
+    ("coin", COIN.0),
+];
+
 const AGENTS: [Rgb<u8>; 4] = [Rgb([220, 40, 40]), Rgb([40, 90, 220]), Rgb([30, 160, 60]), Rgb([240, 120, 0])];
 
 /// The current frame of `env`; row x is drawn top to bottom, column y left to right.

@@ -162,4 +162,8 @@ impl MultiAgentEnv for UavMecEnv {
     fn render(&self) -> image::RgbImage {
         super::render::frame(&self.world)
     }
+
+    fn legend(&self) -> &'static [(&'static str, [u8; 3])] {
+        super::render::LEGEND
+    }
 }
