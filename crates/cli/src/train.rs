@@ -66,6 +66,10 @@ pub struct TrainArgs {
     /// Continue the run in DIR from its newest checkpoint (`--steps` may extend its budget).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["env", "algo", "seed", "config", "set"])]
     resume: Option<PathBuf>,
+    /// With `--resume`: continue from the checkpoint at this env step instead of the newest
+    /// (later checkpoints move to `checkpoints/superseded/`, the logs are cut back to it).
+    #[arg(long, value_name = "STEP", requires = "resume")]
+    checkpoint: Option<u64>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -181,8 +185,11 @@ pub(crate) fn print_outcome(outcome: &run::RunOutcome) {
 pub fn run_train(args: &TrainArgs) -> Result<Status> {
     let (opts, mut bar) = interactive(args.quiet)?;
     let outcome = match &args.resume {
-        Some(dir) => run::resume(dir, args.config.steps, &opts, &mut bar)
-            .with_context(|| format!("resuming {}", dir.display()))?,
+        Some(dir) => match args.checkpoint {
+            Some(step) => run::resume_from(dir, args.config.steps, step, &opts, &mut bar),
+            None => run::resume(dir, args.config.steps, &opts, &mut bar),
+        }
+        .with_context(|| format!("resuming {}", dir.display()))?,
         None => run::train(args.config.resolve()?, &args.out, &opts, &mut bar)?,
     };
     bar.clear();

@@ -316,3 +316,23 @@ fn an_explaboff_run_starts_its_bonus_and_resumes_exactly() {
     assert_eq!(train, resumed, "train.csv differs after resume");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// `resume_from` an earlier checkpoint: the logs are cut back to it and rerun (bit-identically,
+/// from an interval checkpoint), the later checkpoint is kept under `checkpoints/superseded/`,
+/// and a step without a checkpoint is refused naming the ones there are.
+#[test]
+fn resuming_from_an_earlier_checkpoint_supersedes_the_later_ones() {
+    let dir = scratch("resume-from");
+    let r = run::train(config(0), &dir, &opts(), &mut Silent).unwrap();
+    let train = read(&r.dir.join("train.csv"));
+    let err = run::resume_from(&r.dir, None, 250, &opts(), &mut Silent).unwrap_err().to_string();
+    assert!(err.contains("250") && err.contains("300"), "{err}");
+    let again = run::resume_from(&r.dir, None, 300, &opts(), &mut Silent).unwrap();
+    assert_eq!(again.summary.env_steps, 600);
+    assert_eq!(read(&r.dir.join("train.csv")), train, "rerun from 300 exactly");
+    assert!(r.dir.join("checkpoints/superseded/step000000000600.ckpt").is_file());
+    assert!(r.dir.join("checkpoints/step000000000600.ckpt").is_file(), "a new one written");
+    let meta = read(&r.dir.join("meta.json"));
+    assert!(meta.contains("\"superseded\"") && meta.contains("step000000000600.ckpt"), "{meta}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

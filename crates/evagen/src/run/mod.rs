@@ -326,13 +326,38 @@ pub fn resume(
     opts: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<RunOutcome, Error> {
+    resume_at(dir, steps, None, opts, observer)
+}
+
+/// Continues the run in `dir` from its checkpoint at `checkpoint` env steps instead of the
+/// newest: the logs are cut back to it and every later checkpoint is moved to
+/// `checkpoints/superseded/` (kept, never deleted; `meta.json` lists them).
+pub fn resume_from(
+    dir: &Path,
+    steps: Option<u64>,
+    checkpoint: u64,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunOutcome, Error> {
+    resume_at(dir, steps, Some(checkpoint), opts, observer)
+}
+
+fn resume_at(
+    dir: &Path,
+    steps: Option<u64>,
+    from: Option<u64>,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunOutcome, Error> {
     let mut config = read_run_config(dir)?;
     if let Some(steps) = steps {
         config.steps = steps;
         config.validate()?;
     }
     let lock = lock(dir)?;
-    let ckpt = latest_checkpoint(dir)?;
+    let ckpt = checkpoint_at(dir, from)?;
+    let later: Vec<PathBuf> =
+        checkpoints(dir)?.into_iter().filter(|p| p.file_name() > ckpt.file_name()).collect();
     let trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env), &RESUME_KEYS)?;
     let done = trainer.env_steps();
     if config.steps <= done {
@@ -342,6 +367,14 @@ pub fn resume(
             format!("the run finished its {done} env steps; pass --steps N with N > {done} to extend it")
         };
         return Err(Error::InvalidValue { key: "steps".into(), value: config.steps.to_string(), reason });
+    }
+    let superseded = dir.join("checkpoints").join("superseded");
+    if !later.is_empty() {
+        std::fs::create_dir_all(&superseded).map_err(Error::io("creating", &superseded))?;
+    }
+    for path in &later {
+        let to = superseded.join(path.file_name().expect("a checkpoint file"));
+        std::fs::rename(path, &to).map_err(Error::io("moving", path))?;
     }
     for log in ["train.csv", "eval.csv", "perf.csv"] {
         truncate_csv(&dir.join(log), trainer.env_steps())?;
@@ -357,6 +390,7 @@ pub fn resume(
             "start_unix": unix_now(),
             "from_env_steps": trainer.env_steps(),
             "checkpoint": ckpt.file_name().map(|n| n.to_string_lossy().to_string()),
+            "superseded": later.iter().filter_map(|p| p.file_name()).map(|n| n.to_string_lossy().to_string()).collect::<Vec<_>>(),
         }));
     }
     write_json(&meta_path, &meta)?;
