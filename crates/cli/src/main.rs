@@ -53,7 +53,7 @@ enum Command {
     Eval(train::EvalArgs),
     /// Print the config that `--config` files and `--set` overrides resolve to (every key; none
     /// given: the defaults).
-    Config(train::ConfigArgs),
+    Config(train::ConfigCmdArgs),
     /// Grids of runs from a sweep file: list them, run one by index or all in a pool, or write a
     /// SLURM array script.
     #[command(subcommand)]

@@ -146,9 +146,54 @@ impl Observer for Bar {
     }
 }
 
-/// Runs `evagen config`: prints the config these arguments resolve to, every key included.
-pub fn run_config(args: &ConfigArgs) -> Result<()> {
-    print!("{}", args.resolve()?.to_toml());
+/// Arguments of `evagen config`.
+#[derive(Args)]
+pub struct ConfigCmdArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Print every key with its default and its comment (the shipped config files' documented
+    /// tables: configs/ppo.toml, then the `[eva]`, `[mace]`, `[cmimc]` and `[explaboff]` tables).
+    #[arg(long, conflicts_with_all = ["env", "algo", "seed", "steps", "config", "set"])]
+    defaults: bool,
+}
+
+/// The shipped files whose tables document every key: (file, the table taken from it; `None`:
+/// all of it).
+const DOCUMENTED: [(&str, Option<&str>); 5] = [
+    (include_str!("../../../configs/ppo.toml"), None),
+    (include_str!("../../../configs/eva_gen.toml"), Some("[eva]")),
+    (include_str!("../../../configs/mace.toml"), Some("[mace]")),
+    (include_str!("../../../configs/cmimc.toml"), Some("[cmimc]")),
+    (include_str!("../../../configs/explaboff.toml"), Some("[explaboff]")),
+];
+
+/// Every key with its default and comment, as TOML that resolves to the defaults.
+pub fn documented_defaults() -> String {
+    let mut out = String::new();
+    for (text, table) in DOCUMENTED {
+        let part = match table {
+            None => text,
+            Some(header) => {
+                let start = text.find(&format!("\n{header}\n")).map_or(0, |k| k + 1);
+                let rest = &text[start..];
+                let end = rest[header.len()..].find("\n[").map_or(rest.len(), |k| k + header.len() + 1);
+                &rest[..end]
+            }
+        };
+        out.push_str(part.trim_end());
+        out.push_str("\n\n");
+    }
+    out
+}
+
+/// Runs `evagen config`: prints the config these arguments resolve to, every key included, or
+/// with `--defaults` every key's default with its comment.
+pub fn run_config(args: &ConfigCmdArgs) -> Result<()> {
+    if args.defaults {
+        print!("{}", documented_defaults());
+    } else {
+        print!("{}", args.config.resolve()?.to_toml());
+    }
     Ok(())
 }
 
@@ -321,6 +366,19 @@ pub fn run_bench_train(args: &BenchTrainArgs) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    /// `config --defaults` is valid TOML that resolves to the code's defaults, every section
+    /// documented.
+    #[test]
+    fn documented_defaults_are_the_defaults() {
+        let text = super::documented_defaults();
+        let c = evagen::Config::from_toml(&text, "config --defaults").unwrap();
+        assert_eq!(c, evagen::Config::default());
+        for table in ["[ppo]", "[network]", "[eva]", "[mace]", "[cmimc]", "[explaboff]"] {
+            assert_eq!(text.matches(&format!("\n{table}\n")).count(), 1, "{table} once");
+        }
+        assert!(text.contains("# d") && text.contains("`max_adv_c`"), "comments kept");
+    }
+
     use super::*;
 
     #[test]
