@@ -1,4 +1,5 @@
-//! `evagen bench env`: throughput of vectorised environments under random legal actions.
+//! `evagen bench env`: throughput of vectorised environments under random legal actions, with
+//! progress on stderr.
 
 use std::time::Instant;
 
@@ -66,8 +67,10 @@ pub fn run_env(args: &BenchEnvArgs) -> anyhow::Result<()> {
         );
         println!("|---|---|---|---|---|---|---|");
     }
-    for name in &args.names {
-        let r = bench_one(name, args)?;
+    let progress = Progress::new(args.names.len() * (args.repeat + 1));
+    for (k, name) in args.names.iter().enumerate() {
+        progress.start(name, k, args.names.len());
+        let r = bench_one(name, args, &progress)?;
         if args.json {
             println!("{}", serde_json::to_string(&r)?);
         } else if args.markdown {
@@ -97,11 +100,44 @@ pub fn run_env(args: &BenchEnvArgs) -> anyhow::Result<()> {
             );
         }
     }
+    progress.bar.finish_and_clear();
     Ok(())
 }
 
+/// Progress over the envs' warm-ups and timed repeats: a bar on a terminal, else one line per
+/// env on stderr (stdout keeps only the results).
+struct Progress {
+    bar: indicatif::ProgressBar,
+    terminal: bool,
+}
+
+impl Progress {
+    fn new(units: usize) -> Progress {
+        use std::io::IsTerminal;
+        let terminal = std::io::stderr().is_terminal();
+        let bar = if terminal {
+            indicatif::ProgressBar::new(units as u64)
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} repeats {msg}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        Progress { bar, terminal }
+    }
+
+    fn start(&self, name: &str, k: usize, of: usize) {
+        self.bar.set_message(name.to_string());
+        if !self.terminal {
+            eprintln!("bench env: {name} ({}/{of})", k + 1);
+        }
+    }
+}
+
 /// Times `args.repeat` runs of `args.steps` vectorised steps of `name`.
-fn bench_one(name: &str, args: &BenchEnvArgs) -> anyhow::Result<EnvBench> {
+fn bench_one(name: &str, args: &BenchEnvArgs, progress: &Progress) -> anyhow::Result<EnvBench> {
     let envs = (0..args.envs).map(|_| make_env(name)).collect::<Result<Vec<_>, _>>()?;
     let mut venv = VecEnv::new(envs, args.seed, args.threads);
     let spec = venv.spec().clone();
@@ -116,8 +152,15 @@ fn bench_one(name: &str, args: &BenchEnvArgs) -> anyhow::Result<EnvBench> {
         start.elapsed().as_secs_f64()
     };
     run(&mut venv, args.steps / 10);
+    progress.bar.inc(1);
     let agent_steps = (args.steps * args.envs * spec.n_agents) as f64;
-    let mut rates: Vec<f64> = (0..args.repeat).map(|_| agent_steps / run(&mut venv, args.steps)).collect();
+    let mut rates: Vec<f64> = (0..args.repeat)
+        .map(|_| {
+            let rate = agent_steps / run(&mut venv, args.steps);
+            progress.bar.inc(1);
+            rate
+        })
+        .collect();
     rates.sort_by(f64::total_cmp);
     let median = rates[rates.len() / 2];
     Ok(EnvBench {
