@@ -18,6 +18,7 @@ use serde_json::{Value, json};
 
 mod curve;
 mod logs;
+pub mod tensorboard;
 
 pub use curve::{EvalPoint, auc, read_eval_columns, read_eval_curve, steps_to};
 use logs::{
@@ -462,9 +463,11 @@ fn drive(
     let n_metrics = trainer.metric_names().len();
     let train_cols = train_header(trainer.metric_names(), trainer.extension_columns());
     let eval_cols = eval_header(trainer.metric_names());
-    let log_eval = |row: Vec<String>| -> Result<(), Error> {
+    let mut events = tensorboard::EventWriter::create(&dir)?;
+    let log_eval = |row: Vec<String>, events: &mut tensorboard::EventWriter| -> Result<(), Error> {
         append_row(&dir.join("eval.csv"), &row)?;
-        append_jsonl(&dir, "eval", &eval_cols, &row)
+        append_jsonl(&dir, "eval", &eval_cols, &row)?;
+        events.row(&eval_cols, &row)
     };
     let start = Instant::now();
     let start_steps = trainer.env_steps();
@@ -474,7 +477,7 @@ fn drive(
     // A fresh run (a run resumed from its step-0 checkpoint has both already).
     if start_steps == 0 && last_ckpt.is_none() {
         let e = trainer.evaluate(config.eval_episodes)?;
-        log_eval(eval_row(0, &e))?;
+        log_eval(eval_row(0, &e), &mut events)?;
         last_eval = Some(e);
         // A run killed before its first interval still resumes (from the start, exactly).
         let path = checkpoint_path(&dir, 0);
@@ -495,6 +498,7 @@ fn drive(
         let row = train_row(&stats, n_metrics);
         append_row(&dir.join("train.csv"), &row)?;
         append_jsonl(&dir, "train", &train_cols, &row)?;
+        events.row(&train_cols, &row)?;
         append_row(
             &dir.join("perf.csv"),
             &[
@@ -506,7 +510,7 @@ fn drive(
         )?;
         if crossed(before, now, config.eval_interval) || now >= total {
             let e = trainer.evaluate(config.eval_episodes)?;
-            log_eval(eval_row(now, &e))?;
+            log_eval(eval_row(now, &e), &mut events)?;
             last_eval = Some(e);
         }
         observer.iteration(&Progress {
