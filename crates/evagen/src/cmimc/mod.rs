@@ -52,7 +52,7 @@ use crate::error::Error;
 use crate::eva::channel::{Channel, Reception};
 use crate::extension::Extension;
 use crate::mi::{PairCritic, dv_bound, jsd_loss};
-use crate::nn::{Init, NetConfig};
+use crate::nn::{Init, NetConfig, host};
 use crate::ppo::Rollout;
 
 /// CMiMC's settings (defaults: the released run, `tools/det/Makefile`). The messages use the
@@ -149,11 +149,6 @@ pub struct Cmimc {
     rng: EnvRng,
     record: Record,
     tally: Tally,
-}
-
-/// Host `f32` values of a tensor.
-fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_into_vec().expect("f32 tensor")
 }
 
 impl Cmimc {

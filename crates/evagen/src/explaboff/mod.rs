@@ -38,7 +38,7 @@ use crate::envs::{EnvRng, EnvSpec};
 use crate::error::Error;
 use crate::extension::{Extension, Observation};
 use crate::mi::{Club, PairCritic, dv_terms, jsd_loss};
-use crate::nn::{Init, NetConfig};
+use crate::nn::{Init, NetConfig, host};
 use crate::ppo::Rollout;
 
 /// ExplabOff's settings (defaults: the official run's README command and code).
@@ -149,11 +149,6 @@ pub struct ExplabOff {
     device: Device,
     train_device: Device,
     means: Option<Means>,
-}
-
-/// Host `f32` values of a tensor.
-fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_into_vec().expect("f32 tensor")
 }
 
 impl ExplabOff {

@@ -126,6 +126,11 @@ impl<'a> Init<'a> {
     }
 }
 
+/// A tensor's values on the host, as `f32`.
+pub fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_into_vec().expect("f32 tensor")
+}
+
 /// A row-major `[rows × cols]` matrix with orthonormal rows (rows ≤ cols) or columns
 /// (rows > cols), times `gain`: modified Gram–Schmidt on a standard-normal matrix.
 pub fn orthogonal_matrix(rng: &mut EnvRng, rows: usize, cols: usize, gain: f32) -> Vec<f32> {

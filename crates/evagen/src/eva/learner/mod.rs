@@ -31,7 +31,7 @@ use super::vib::Vib;
 use super::weighted::{WeightedSampler, sensitivity_weights};
 use crate::envs::{EnvRng, EnvSpec, derive_seed};
 use crate::error::Error;
-use crate::nn::{Init, Net, NetConfig};
+use crate::nn::{Init, Net, NetConfig, host};
 use crate::ppo::Rollout;
 use crate::recipe::{CibKind, EvaKinds, RectifyKind, SamplingKind};
 
@@ -124,11 +124,6 @@ const TWIN_STREAM: u64 = 1;
 /// The denoiser the agents act through: the EMA copy if there is one, else the trained one.
 fn acting_denoiser<'a>(ema: &'a Option<Ema<Denoiser>>, trained: &'a Denoiser) -> &'a Denoiser {
     ema.as_ref().map_or(trained, Ema::target)
-}
-
-/// Host `f32` values of a tensor.
-fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_into_vec().expect("f32 tensor")
 }
 
 /// EVA-Gen's denoiser, messenger, target encoder, replay and random stream.
