@@ -336,3 +336,47 @@ fn resuming_from_an_earlier_checkpoint_supersedes_the_later_ones() {
     assert!(meta.contains("\"superseded\"") && meta.contains("step000000000600.ckpt"), "{meta}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Asks the run to stop (as Ctrl-C does) once it reaches `at` env steps.
+struct StopAt {
+    at: u64,
+    flag: Arc<AtomicBool>,
+}
+
+impl run::Observer for StopAt {
+    fn started(&mut self, _dir: &Path, _env_steps: u64, _total: u64) {}
+    fn iteration(&mut self, p: &run::Progress<'_>) {
+        if p.stats.env_steps >= self.at {
+            self.flag.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+}
+
+/// A Ctrl-C between two checkpoint intervals (at 400 of 600, the interval 300): the resumed
+/// run's logs equal the uninterrupted run's byte for byte — the training envs are rebuilt from
+/// the last reseed and stepped through the actions since, with the episode starts and GRU
+/// states of the moment — for GridWorld and combat, MLP and GRU, PPO, MACE's bonus and EVA-Gen.
+#[test]
+fn an_interrupt_between_checkpoints_resumes_bit_identically() {
+    let cases: [(&str, &[&str]); 4] = [
+        ("mlp", &[]),
+        ("gru", &["network.gru=true", "network.chunk_len=5"]),
+        ("combat-mace", &["env=2m_vs_1z/CBC", "bonus=mace", "network.gru=true", "network.chunk_len=5"]),
+        ("eva-gen", &["algo=eva-gen", "eva.aux_batch=32", "eva.aux_updates=2"]),
+    ];
+    for (name, extra) in cases {
+        let (a, b) = (scratch(&format!("whole-{name}")), scratch(&format!("cut-{name}")));
+        let whole = run::train(config_with(1, extra), &a, &opts(), &mut Silent).unwrap();
+        let flag = Arc::new(AtomicBool::new(false));
+        let stop = RunOptions { command: "test".into(), stop: flag.clone() };
+        let cut = run::train(config_with(1, extra), &b, &stop, &mut StopAt { at: 400, flag }).unwrap();
+        assert_eq!((cut.summary.status, cut.summary.env_steps), (Status::Interrupted, 400), "{name}");
+        let resumed = run::resume(&cut.dir, None, &opts(), &mut Silent).unwrap();
+        assert_eq!(resumed.summary.env_steps, 600);
+        for log in ["train.csv", "eval.csv"] {
+            assert_eq!(read(&cut.dir.join(log)), read(&whole.dir.join(log)), "{name}: {log}");
+        }
+        std::fs::remove_dir_all(a).unwrap();
+        std::fs::remove_dir_all(b).unwrap();
+    }
+}

@@ -189,6 +189,12 @@ impl Mace {
         &self.tables[self.pair(i, j)]
     }
 
+    /// The envs continue where they were (a checkpoint's env replay): their current
+    /// observations were counted already.
+    pub fn envs_continue(&mut self) {
+        self.count_resets = false;
+    }
+
     /// The training envs were rebuilt and reset: the next rollout's first observations are
     /// visits to count.
     pub fn envs_reset(&mut self) {

@@ -99,6 +99,10 @@ pub struct Trainer {
     /// Whether each env's next step starts an episode.
     starts: Vec<bool>,
     env_steps: u64,
+    /// The env-step count the training envs were last seeded at, and every action stepped in
+    /// them since (env-major per step): a checkpoint between two reseeds replays them.
+    reseeded_at: u64,
+    replay: Vec<u32>,
     iteration: u64,
     scratch: Scratch,
 }
@@ -224,6 +228,8 @@ impl Trainer {
             starts: vec![true; config.n_envs],
             scratch: Scratch { actions: vec![0; config.n_envs * spec.n_agents] },
             env_steps,
+            reseeded_at: env_steps,
+            replay: Vec::new(),
             iteration: 0,
             config,
             critic_input,
@@ -300,6 +306,8 @@ impl Trainer {
     /// Starts fresh episodes in every training env, seeded from the env-step count.
     pub fn reseed_envs(&mut self) -> Result<(), Error> {
         self.venv = Self::make_venv(&self.config, &self.factory, self.env_steps)?;
+        self.reseeded_at = self.env_steps;
+        self.replay.clear();
         if let Some(bonus) = &mut self.bonus {
             bonus.envs_reset();
         }

@@ -197,6 +197,7 @@ impl Trainer {
             r.values[s..s + per_step].copy_from_slice(&values);
             let start = Instant::now();
             let finished: Vec<FinishedEpisode> = self.venv.step(&self.scratch.actions).to_vec();
+            self.replay.extend(self.scratch.actions.iter().map(|&a| a as u32));
             timing.env_s += start.elapsed().as_secs_f64();
             if let Some(bonus) = &mut self.bonus {
                 bonus.after_step(t, &self.venv);

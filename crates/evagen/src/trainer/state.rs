@@ -22,9 +22,53 @@ struct Header {
     iteration: u64,
     rng: EnvRng,
     value_norm: Option<ValueNorm>,
+    /// Set when the checkpoint falls between two env reseeds (a Ctrl-C): how to bring the
+    /// training envs back to where they were.
+    #[serde(default)]
+    mid_interval: Option<MidInterval>,
+}
+
+/// Where the training envs stood at a checkpoint between reseeds: rebuilt from the seeds of
+/// `reseeded_at` and stepped through `actions` they are exactly where they were (envs are
+/// deterministic given their seeds and actions), with the episode starts and recurrent states.
+#[derive(Debug, Serialize, Deserialize)]
+struct MidInterval {
+    reseeded_at: u64,
+    actions: Vec<u32>,
+    starts: Vec<bool>,
+    actor_h: Vec<f32>,
+    critic_h: Vec<f32>,
 }
 
 impl Trainer {
+    /// Steps the freshly seeded training envs through a checkpoint's actions and restores the
+    /// episode starts and recurrent states of that moment.
+    fn replay_envs(&mut self, m: MidInterval) -> Result<(), String> {
+        let per_step = self.starts.len() * self.spec.n_agents;
+        let sizes = [
+            (m.starts.len(), self.starts.len()),
+            (m.actor_h.len(), self.actor_h.len()),
+            (m.critic_h.len(), self.critic_h.len()),
+        ];
+        if m.actions.len() % per_step.max(1) != 0 || sizes.iter().any(|(a, b)| a != b) {
+            return Err("its env replay does not fit this config's envs".into());
+        }
+        let mut actions = vec![0usize; per_step];
+        for step in m.actions.chunks_exact(per_step) {
+            actions.iter_mut().zip(step).for_each(|(a, &b)| *a = b as usize);
+            self.venv.step(&actions);
+        }
+        self.reseeded_at = m.reseeded_at;
+        self.replay = m.actions;
+        self.starts = m.starts;
+        self.actor_h = m.actor_h;
+        self.critic_h = m.critic_h;
+        if let Some(bonus) = &mut self.bonus {
+            bonus.envs_continue();
+        }
+        Ok(())
+    }
+
     /// Writes a checkpoint of the learner (model, optimizer, value normaliser, RNG, counters,
     /// EVA-Gen's learner and MACE's counts).
     pub fn save(&self, path: &std::path::Path) -> Result<(), Error> {
@@ -41,6 +85,13 @@ impl Trainer {
             iteration: self.iteration,
             rng: self.rng.clone(),
             value_norm: self.value_norm.clone(),
+            mid_interval: (!self.replay.is_empty()).then(|| MidInterval {
+                reseeded_at: self.reseeded_at,
+                actions: self.replay.clone(),
+                starts: self.starts.clone(),
+                actor_h: self.actor_h.clone(),
+                critic_h: self.critic_h.clone(),
+            }),
         };
         checkpoint::write(
             path,
@@ -75,7 +126,12 @@ impl Trainer {
                 differences.join("\n  ")
             )));
         }
-        let mut t = Self::build(config.clone(), factory, header.env_steps)?;
+        let seeded_at = header.mid_interval.as_ref().map_or(header.env_steps, |m| m.reseeded_at);
+        let mut t = Self::build(config.clone(), factory, seeded_at)?;
+        if let Some(m) = header.mid_interval {
+            t.replay_envs(m).map_err(bad)?;
+            t.env_steps = header.env_steps;
+        }
         let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(parts.model))
             .map_err(|e| bad(format!("unreadable model: {e}")))?;
         t.model = t
