@@ -50,7 +50,7 @@ impl Trainer {
             (m.actor_h.len(), self.actor_h.len()),
             (m.critic_h.len(), self.critic_h.len()),
         ];
-        if m.actions.len() % per_step.max(1) != 0 || sizes.iter().any(|(a, b)| a != b) {
+        if !m.actions.len().is_multiple_of(per_step.max(1)) || sizes.iter().any(|(a, b)| a != b) {
             return Err("its env replay does not fit this config's envs".into());
         }
         let mut actions = vec![0usize; per_step];
