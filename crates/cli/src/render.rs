@@ -15,15 +15,19 @@ use plotters::prelude::*;
 /// Height of the banner's title line and of each legend line.
 const LINE: u32 = 17;
 
-/// Where each legend entry goes: its (x, line), wrapped to frames `width` pixels wide.
+/// Where each legend entry goes: its (x, line), wrapped to frames `width` pixels wide (text
+/// measured as the bitmap backend draws it).
 fn legend_layout(
     legend: &[(&str, [u8; 3])],
-    font: &FontDesc<'_>,
+    style: &TextStyle<'_>,
     width: u32,
 ) -> anyhow::Result<Vec<(i32, u32)>> {
+    let mut probe = [0u8; 3];
+    let area = BitMapBackend::with_buffer(&mut probe, (1, 1)).into_drawing_area();
     let (mut x, mut line, mut at) = (4i32, 0u32, Vec::new());
     for (name, _) in legend {
-        let (tw, _) = font.box_size(name).map_err(|e| anyhow::anyhow!("measuring the legend: {e:?}"))?;
+        let (tw, _) =
+            area.estimate_text_size(name, style).map_err(|e| anyhow::anyhow!("measuring the legend: {e}"))?;
         let entry = 13 + tw as i32 + 10;
         if x > 4 && x + entry > width as i32 {
             (x, line) = (4, line + 1);
@@ -38,11 +42,10 @@ fn legend_layout(
 /// lines as the frame's width needs.
 fn captioned(frames: &[RgbImage], title: &str, legend: &[(&str, [u8; 3])]) -> anyhow::Result<Vec<RgbImage>> {
     crate::plot::register_font()?;
-    let font = ("sans-serif", 13).into_font();
-    let style = TextStyle::from(font.clone()).color(&BLACK);
+    let style = TextStyle::from(("sans-serif", 13).into_font()).color(&BLACK);
     let last = frames.len().saturating_sub(1);
     let width = frames.first().map_or(0, |f| f.width());
-    let layout = legend_layout(legend, &font, width)?;
+    let layout = legend_layout(legend, &style, width)?;
     let banner = LINE * (1 + layout.last().map_or(0, |(_, line)| line + 1)) + 4;
     frames
         .iter()
