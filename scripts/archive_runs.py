@@ -17,7 +17,7 @@ import re
 import shutil
 import sys
 
-FILES = ["config.toml", "eval.csv", "meta.json", "summary.json"]
+FILES = ["config.toml", "eval.csv", "meta.json", "perf.csv", "summary.json"]
 
 
 def runnable(command):
@@ -33,7 +33,7 @@ def readme(run, rel, doc):
     lines = [
         f"# {rel}: provenance of the files in this folder",
         "",
-        "`eval.csv`, `summary.json`, `meta.json`, `config.toml` and `train.csv` (gzipped as",
+        "`eval.csv`, `summary.json`, `meta.json`, `config.toml`, `perf.csv` and `train.csv` (gzipped as",
         "`train.csv.gz` where it is) were written by the `evagen` runner of these commands, run from",
         f"the repository root at commit {commit} (`meta.json` keeps the original command line):",
         "",
