@@ -370,8 +370,8 @@ fn render_draws_the_battle_and_writes_a_gif() {
     }
     assert!(fired, "the armies met within 12 steps");
     let img = &frames[0];
-    assert_eq!(img.dimensions(), (384, 384));
-    let at = |x: f32, y: f32| img.get_pixel((x * 12.0) as u32, ((32.0 - y) * 12.0) as u32).0;
+    assert_eq!(img.dimensions(), (640, 640), "20 px per map unit");
+    let at = |x: f32, y: f32| img.get_pixel((x * 20.0) as u32, ((32.0 - y) * 20.0) as u32).0;
     let (ally, enemy) =
         (run_start(MapId::ThreeMarines, Team::Ally), run_start(MapId::ThreeMarines, Team::Enemy));
     let (a, e) = (at(ally.0, ally.1), at(enemy.0, enemy.1));

@@ -9,8 +9,8 @@ use super::maps::MAP_SIZE;
 use super::world::Team;
 use crate::render::{draw_line, fill_circle, fill_rect};
 
-/// Pixels per map unit.
-const SCALE: f32 = 12.0;
+/// Pixels per map unit: a marine (radius 0.375) is a disc 15 px across, a 640 px frame.
+const SCALE: f32 = 20.0;
 // Colours of the ground, the cliffs, the three sides, the bars and the shots.
 const GROUND: Rgb<u8> = Rgb([226, 222, 208]);
 const CLIFF: Rgb<u8> = Rgb([70, 72, 80]);
