@@ -22,6 +22,14 @@
 //! network shape with in-batch negatives rolled by one instead of NEW_MINE's 32-wide dot-product
 //! embeddings; `updates` estimator steps per iteration instead of one per 100 env steps. No
 //! messages: the agents act on their observations and ids as MAPPO's.
+//!
+//! Measured (tests/learning.rs's corridor settings, `explaboff.start = 64` so the bonus is on
+//! while it learns): greedy SR ≥ 0.9 three evaluations in a row within 32k env steps on 2 of
+//! seeds 0–7 (0 and 7), MAPPO on 5 of 8; with α = 0.035, β = 0.01 still 2 of 3 (seeds 0–2);
+//! with the rollout mean of the bonus taken off (a per-step shift removed) 1 of 3; with α = β
+//! = 0 the runs are MAPPO's exactly. The per-sample terms, not their scale, hurt there. On
+//! UAV-MEC the estimators find little (DV ≈ −0.02 nats at 200k env steps) and the bonus is
+//! < 1% of the reward (results/mi_baselines_uavmec.md).
 
 pub mod split;
 
