@@ -6,6 +6,7 @@
 //! - [`jsd_loss`]: the Jensen–Shannon objective of Deep InfoMax (Hjelm et al. 2019, Eq. 4, as
 //!   CMiMC's `E_m − E_j` and ExplabOff's `NEW_MINE`): softplus(−T_pos) + softplus(T_neg).
 //!   Minimising it drives T towards log p(x, y)/(p(x)p(y)).
+//! - [`jsd_terms`]: the same objective per sample, as a JSD lower bound (ExplabOff's bonus term).
 //! - [`dv_bound`]: the Donsker–Varadhan bound E_pos[T] − log E_neg[e^T] of MINE (Belghazi et
 //!   al. 2018), a lower bound on I(X; Y) in nats for any T, read with the JSD-trained critic
 //!   (its per-sample terms are [`dv_terms`]).
@@ -31,6 +32,16 @@ pub fn rolled(y: Tensor<2>) -> Tensor<2> {
 /// Deep InfoMax's JSD objective of positive and negative scores `[B]` (a scalar to minimise).
 pub fn jsd_loss(pos: Tensor<1>, neg: Tensor<1>) -> Tensor<1> {
     softplus(pos.neg(), 1.0).mean() + softplus(neg, 1.0).mean()
+}
+
+/// Per-sample Jensen–Shannon MI terms, nats: (log 2 − softplus(−T_pos,k)) − (softplus(T_neg,k)
+/// − log 2), the negative of [`jsd_loss`]'s terms shifted by 2·log 2 — ExplabOff's per-sample
+/// lower bound (`fenchel_dual_loss`'s `E_pos − E_neg` with measure `JSD`), at most 2·log 2 and
+/// 0 for a critic that scores everything 0.
+pub fn jsd_terms(pos: &[f32], neg: &[f32]) -> Vec<f32> {
+    let softplus = |x: f32| if x > 20.0 { x } else { x.exp().ln_1p() };
+    let ln2 = std::f32::consts::LN_2;
+    pos.iter().zip(neg).map(|(&p, &q)| (ln2 - softplus(-p)) - (softplus(q) - ln2)).collect()
 }
 
 /// Per-sample Donsker–Varadhan terms T_pos,k − log mean_j exp(T_neg,j), nats `[B]`; their mean
@@ -108,5 +119,21 @@ impl Club {
         let own = (y - mu.clone()).square();
         let all = m2 - mu.clone() * m1 * 2.0 + mu.square();
         ((all - own) / log_var.exp() * 0.5).sum_dim(1).reshape([rows])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jsd_terms_are_zero_for_a_blind_critic_and_at_most_two_log_two() {
+        assert_eq!(jsd_terms(&[0.0], &[0.0]), vec![0.0]);
+        let top = jsd_terms(&[50.0], &[-50.0])[0];
+        assert!((top - 2.0 * std::f32::consts::LN_2).abs() < 1e-6, "{top}");
+        assert!(jsd_terms(&[-5.0], &[5.0])[0] < -8.0, "a critic that inverts the pairs");
+        // (ln 2 − softplus(−1)) − (softplus(0.5) − ln 2) by hand.
+        let want = (2.0f32.ln() - (1.0 + (-1.0f32).exp()).ln()) - ((1.0 + 0.5f32.exp()).ln() - 2.0f32.ln());
+        assert!((jsd_terms(&[1.0], &[0.5])[0] - want).abs() < 1e-6);
     }
 }

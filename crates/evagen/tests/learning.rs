@@ -96,3 +96,13 @@ fn eva_gen_solves_the_corridor_from_its_belief_alone() {
 fn cmimc_solves_the_corridor() {
     check("cmimc", &[]);
 }
+
+/// ExplabOff at its defaults: its bonus starts once 500 good samples exist (about 2.5k env steps
+/// here), so it shapes most of the learning. Measured: 960, 19840 and 26560 env steps (MAPPO:
+/// 960, 3520, 3840). Seeds 0–7: 7 of 8 within 32k (MAPPO 5 of 8); with the bonus from 64 good
+/// samples 6 of 8. With the Donsker–Varadhan form per sample (T − log mean e^T, unbounded below)
+/// instead of ExplabOff's JSD form, 2 of 8.
+#[test]
+fn explaboff_solves_the_corridor() {
+    check("explaboff", &[]);
+}

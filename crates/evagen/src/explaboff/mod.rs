@@ -9,7 +9,7 @@
 //! centralised training. Kept from the official code:
 //! - finished episodes split into a good and a bad buffer by return ([`split`]);
 //! - a lower bound trained on the good buffer only: a critic T(s, a) trained with the JSD
-//!   objective (`NEW_MINE`), read as the Donsker–Varadhan bound ([`crate::mi`]);
+//!   objective (`NEW_MINE`), its per-sample JSD estimate the bonus term ([`crate::mi`]);
 //! - a CLUB upper bound with a Gaussian q(a|s) trained by likelihood on the bad buffer;
 //! - the bonus α·I_lower(s_t, a_t) − β·I_upper(s_t, a_t), α = 3.5 (`max_adv_c`), β = 1
 //!   (`min_adv_c`), Adam lr 1e-4 for both estimators, which start training (and the bonus
@@ -23,13 +23,13 @@
 //! embeddings; `updates` estimator steps per iteration instead of one per 100 env steps. No
 //! messages: the agents act on their observations and ids as MAPPO's.
 //!
-//! Measured (tests/learning.rs's corridor settings, `explaboff.start = 64` so the bonus is on
-//! while it learns): greedy SR ≥ 0.9 three evaluations in a row within 32k env steps on 2 of
-//! seeds 0–7 (0 and 7), MAPPO on 5 of 8; with α = 0.035, β = 0.01 still 2 of 3 (seeds 0–2);
-//! with the rollout mean of the bonus taken off (a per-step shift removed) 1 of 3; with α = β
-//! = 0 the runs are MAPPO's exactly. The per-sample terms, not their scale, hurt there. On
-//! UAV-MEC the estimators find little (DV ≈ −0.02 nats at 200k env steps) and the bonus is
-//! < 1% of the reward (results/mi_baselines_uavmec.md).
+//! The lower-bound term of a sample is ExplabOff's per-sample JSD estimate ([`jsd_terms`]:
+//! `fenchel_dual_loss`'s E_pos − E_neg, at most 2·log 2), the upper-bound term CLUB's per-sample
+//! log-ratio, as in `train_actor_with_mine`'s target. Measured on the corridor
+//! (tests/learning.rs's settings): seeds 0–7 reach greedy SR ≥ 0.9 three evaluations in a row
+//! within 32k env steps on 7 of 8 at the defaults, 6 of 8 with the bonus from 64 good samples
+//! (MAPPO 5 of 8). Read as a per-sample Donsker–Varadhan term (T − log mean e^T, unbounded
+//! below) the same bonus solved 2 of 8: it punished every pair unlike the good buffer's.
 
 pub mod split;
 
@@ -45,7 +45,7 @@ use crate::checkpoint::{load_module, load_optimizer, module_bytes, optimizer_byt
 use crate::envs::{EnvRng, EnvSpec};
 use crate::error::Error;
 use crate::extension::{Extension, Observation};
-use crate::mi::{Club, PairCritic, dv_terms, jsd_loss};
+use crate::mi::{Club, PairCritic, jsd_loss, jsd_terms};
 use crate::nn::{Init, NetConfig, host};
 use crate::ppo::Rollout;
 
@@ -306,7 +306,7 @@ impl Extension for ExplabOff {
             .map(|k| (&self.states[k * sd..(k + 1) * sd], &actions[k * d.agents..(k + 1) * d.agents]));
         let (s, a) = self.tensors(samples, &self.device);
         let (pos, neg) = self.lower.valid().scores(s.clone(), a.clone());
-        let lower = dv_terms(&host(pos), &host(neg));
+        let lower = jsd_terms(&host(pos), &host(neg));
         let upper = host(self.upper.valid().terms(s, a));
         let (alpha, beta) = (self.c.alpha as f32, self.c.beta as f32);
         let mut sum = Means::default();
