@@ -60,22 +60,26 @@ pub fn steps_to(curve: &[EvalPoint], threshold: f32) -> Option<u64> {
     curve.iter().find(|p| p.success_rate >= threshold).map(|p| p.env_steps)
 }
 
-/// Trapezoidal area under the success curve, normalised by `budget` env steps, in [0, 1] (the
-/// last point's SR is held to the end of the budget).
+/// Trapezoidal area under the success curve, normalised by `budget` env steps, in [0, 1]: the
+/// last point's SR is held to the end of the budget, and a curve that runs past it (a run's last
+/// rollout overshoots its budget) is cut at the budget, its SR there interpolated.
 pub fn auc(curve: &[EvalPoint], budget: u64) -> f64 {
     let (Some(last), true) = (curve.last(), budget > 0) else {
         return 0.0;
     };
+    let end = budget as f64;
     let point = |p: &EvalPoint| (p.env_steps as f64, f64::from(p.success_rate));
     let area: f64 = curve
         .windows(2)
+        .filter(|w| (w[0].env_steps as f64) < end)
         .map(|w| {
             let ((x0, y0), (x1, y1)) = (point(&w[0]), point(&w[1]));
+            let (x1, y1) = if x1 > end { (end, y0 + (y1 - y0) * (end - x0) / (x1 - x0)) } else { (x1, y1) };
             (x1 - x0) * (y0 + y1) / 2.0
         })
         .sum();
     let (x, y) = point(last);
-    ((area + (budget as f64 - x).max(0.0) * y) / budget as f64).clamp(0.0, 1.0)
+    ((area + (end - x).max(0.0) * y) / end).clamp(0.0, 1.0)
 }
 
 #[cfg(test)]
@@ -94,6 +98,10 @@ mod tests {
         // The last point is held to the end of the budget.
         assert!((auc(&curve[..3], 200) - 0.625).abs() < 1e-12);
         assert_eq!(auc(&[], 100), 0.0);
+        // A curve past the budget is cut there: SR 0.5 → 1 over 0..400, budget 200 (SR 0.75
+        // there): area (0.5 + 0.75)/2 · 200 = 125 → 0.625.
+        let over = [point(0, 0.5), point(400, 1.0)];
+        assert!((auc(&over, 200) - 0.625).abs() < 1e-12, "{}", auc(&over, 200));
         assert_eq!((steps_to(&curve, 0.5), steps_to(&curve[..2], 0.5)), (Some(100), None));
     }
 
