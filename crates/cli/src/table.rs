@@ -233,14 +233,14 @@ fn rows(
     algos: &[String],
     cells: &BTreeMap<(usize, usize), Cell>,
     ci: bool,
-) -> Vec<(String, Vec<String>, Option<usize>)> {
+) -> Vec<(String, Vec<String>, Vec<usize>)> {
     sweep
         .envs
         .iter()
         .enumerate()
         .map(|(e, env)| {
             let (_, m) = suite(env);
-            let mut best: Option<(usize, f64)> = None;
+            let mut means = Vec::new();
             let texts = (0..algos.len())
                 .map(|a| {
                     let cell = &cells[&(e, a)];
@@ -248,11 +248,7 @@ fn rows(
                         return "–".to_string();
                     }
                     let col = |k: usize| cell.seeds.iter().map(|s| s.2[k]).collect::<Vec<f64>>();
-                    let mean = mean_std(&col(0)).0;
-                    let better = |b: f64| if m[0].higher_is_better { mean > b } else { mean < b };
-                    if best.is_none_or(|(_, b)| better(b)) {
-                        best = Some((a, mean));
-                    }
+                    means.push((a, mean_std(&col(0)).0));
                     let n = if cell.seeds.len() < sweep.seeds.len() {
                         format!(" (n={})", cell.seeds.len())
                     } else {
@@ -265,9 +261,18 @@ fn rows(
                     )
                 })
                 .collect();
-            (format!("{env} ({}, {})", m[0].name, m[1].name), texts, best.map(|b| b.0))
+            (format!("{env} ({}, {})", m[0].name, m[1].name), texts, best(&means, m[0].higher_is_better))
         })
         .collect()
+}
+
+/// The methods with the best mean (all of them on a tie at the top), none when every method
+/// has the same mean.
+fn best(means: &[(usize, f64)], higher_is_better: bool) -> Vec<usize> {
+    let key = |m: f64| if higher_is_better { m } else { -m };
+    let Some(top) = means.iter().map(|&(_, m)| key(m)).reduce(f64::max) else { return Vec::new() };
+    let at_top: Vec<usize> = means.iter().filter(|&&(_, m)| key(m) == top).map(|&(a, _)| a).collect();
+    if at_top.len() == means.len() && means.len() > 1 { Vec::new() } else { at_top }
 }
 
 /// Per method: the primary metric's (task × seed) scores.
@@ -328,7 +333,7 @@ fn markdown(
         let texts: Vec<String> = texts
             .into_iter()
             .enumerate()
-            .map(|(a, t)| if Some(a) == best { format!("**{t}**") } else { t })
+            .map(|(a, t)| if best.contains(&a) { format!("**{t}**") } else { t })
             .collect();
         s.push_str(&format!("| {label} | {} |\n", texts.join(" | ")));
     }
@@ -357,7 +362,7 @@ fn latex(
         let texts: Vec<String> = texts
             .iter()
             .enumerate()
-            .map(|(a, t)| if Some(a) == best { format!("\\textbf{{{}}}", esc(t)) } else { esc(t) })
+            .map(|(a, t)| if best.contains(&a) { format!("\\textbf{{{}}}", esc(t)) } else { esc(t) })
             .collect();
         s.push_str(&format!("{} & {} \\\\\n", esc(&label), texts.join(" & ")));
     }
@@ -420,4 +425,17 @@ fn marl_eval(sweep: &Sweep, algos: &[String], cells: &BTreeMap<(usize, usize), C
         task[env.as_str()] = serde_json::Value::Object(methods);
     }
     serde_json::Value::Object(root)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::best;
+
+    #[test]
+    fn the_best_are_bold_ties_included_but_not_a_row_where_all_tie() {
+        assert_eq!(best(&[(0, 1.0), (1, 3.0), (3, 3.0)], true), vec![1, 3]);
+        assert_eq!(best(&[(0, 1.0), (1, 3.0)], false), vec![0], "lower is better (VR_LS)");
+        assert_eq!(best(&[(0, 0.0), (2, 0.0)], true), Vec::<usize>::new());
+        assert_eq!(best(&[(2, 5.0)], true), vec![2]);
+    }
 }
