@@ -5,6 +5,8 @@ Usage:
   scripts/archive_runs.py SRC DEST DOC      copy every run under SRC (config.toml, eval.csv,
                                             meta.json, summary.json, train.csv gzipped) to DEST
   scripts/archive_runs.py --readme DIR DOC  rewrite the README of every archived run under DIR
+  scripts/archive_runs.py --readme-all      rewrite every README this script wrote under
+                                            results/raw, each keeping the results file it names
 
 The README names the command that wrote the files as anyone can rerun it: the release binary of
 the run's build commit (`meta.json` `build_commit`) at `target/release/evagen`, and every resume.
@@ -27,23 +29,43 @@ def runnable(command):
     return re.sub(r"(?<=\s)/\S*?/runs/", "runs/", command)
 
 
+def retarget(command, root):
+    """`command` with its `--out` (train) pointing at the archive `root`, so it writes this folder."""
+    if re.search(r"\s--out\s", command):
+        return re.sub(r"(\s--out\s+)\S+", lambda m: m.group(1) + root, command)
+    return command
+
+
 def readme(run, rel, doc):
     meta = json.load(open(os.path.join(run, "meta.json")))
     commit = meta["build_commit"][:7]
+    root = os.path.normpath(os.path.join(run, *[".."] * 4))  # <root>/<task>/<preset>/<label>/seed<k>
+    files = [f for f in FILES + ["train.csv.gz"] if os.path.exists(os.path.join(run, f))]
+    command = retarget(runnable(meta["command"]), root)
     lines = [
         f"# {rel}: provenance of the files in this folder",
         "",
-        "`eval.csv`, `summary.json`, `meta.json`, `config.toml`, `perf.csv` and `train.csv` (gzipped as",
-        "`train.csv.gz` where it is) were written by the `evagen` runner of these commands, run from",
-        f"the repository root at commit {commit} (`meta.json` keeps the original command line):",
+        f"Every file here ({', '.join('`' + f + '`' for f in files)}) was written by the `evagen`",
+        f"runner of the command below, run from the repository root with the release binary of commit",
+        f"{commit} (`meta.json` keeps the original command line, which wrote to a scratch `runs/`",
+        "directory; with `--out` as below it writes this folder, `train.csv` ungzipped):",
         "",
         "```sh",
         f"git checkout {commit} && cargo build --release",
-        runnable(meta["command"]),
+        command,
     ]
     for r in meta.get("resumes", []):
-        lines.append(runnable(r["command"]) + f"    # resumed at {r['from_env_steps']} env steps, binary {r['build_commit'][:7]}")
-    lines.append("```")
+        resumed = runnable(r["command"]).replace(re.search(r"--resume\s+(\S+)", runnable(r["command"])).group(1), run) if "--resume" in r["command"] else runnable(r["command"])
+        lines.append(resumed + f"    # resumed at {r['from_env_steps']} env steps, binary {r.get('build_commit', meta['build_commit'])[:7]}")
+    lines += [
+        "```",
+        "",
+        "The same run from the resolved config kept here (into a fresh root):",
+        "",
+        "```sh",
+        f"target/release/evagen train --config {run}/config.toml --out <fresh root>",
+        "```",
+    ]
     if meta.get("git_commit"):
         state = "dirty" if meta.get("git_dirty") else "clean"
         lines += ["", f"The launching checkout was at {meta['git_commit'][:7]} ({state})."]
@@ -58,6 +80,13 @@ def runs(root):
 
 
 def main(argv):
+    if argv == ["--readme-all"]:
+        for run in runs("results/raw"):
+            old = open(os.path.join(run, "README.md")).read() if os.path.exists(os.path.join(run, "README.md")) else ""
+            named = re.search(r"Summarised in `([^`]+)`", old)
+            if named:  # a README this script wrote (hand-written ones are left as they are)
+                readme(run, os.path.relpath(run, "results/raw"), named.group(1))
+        return
     if len(argv) == 3 and argv[0] == "--readme":
         for run in runs(argv[1]):
             readme(run, os.path.relpath(run, "results/raw"), argv[2])
