@@ -235,12 +235,13 @@ impl ExplabOff {
         self.lower = self.lower_optim.step(self.c.lr, self.lower.clone(), grads);
         self.split.good = good;
         if self.split.bad.len() >= 2 {
-            let bad: Vec<Sample> = self.split.bad.iter().cloned().collect();
-            let batch = self.draw(&bad);
+            let mut bad = std::mem::take(&mut self.split.bad);
+            let batch = self.draw(bad.make_contiguous());
             let (s, a) =
                 self.tensors(batch.iter().map(|x| (&x.state[..], &x.actions[..])), &self.train_device);
             let grads = GradientsParams::from_grads(self.upper.nll(s, a).backward(), &self.upper);
             self.upper = self.upper_optim.step(self.c.lr, self.upper.clone(), grads);
+            self.split.bad = bad;
         }
     }
 

@@ -1,12 +1,9 @@
 //! What a checkpoint holds of EVA-Gen's learner, and its restoration.
 
-use burn::module::Module;
-use burn::optim::ModuleOptimizer;
-use burn::store::ModuleRecord;
-use burn::tensor::Bytes;
-
 use super::{EvaGen, Heard, Replayed};
-use crate::checkpoint::{f32_bytes, f32s, pack, unpack};
+use crate::checkpoint::{
+    f32_bytes, f32s, load_module, load_optimizer, module_bytes, optimizer_bytes, pack, unpack,
+};
 use crate::eva::twin::UniformTwin;
 
 impl EvaGen {
@@ -14,8 +11,6 @@ impl EvaGen {
     /// their optimizers, the EMA target encoder, the diffusion replay and the running moments
     /// of z and y.
     pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
-        let record = |r: ModuleRecord| r.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
-        let optim = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(|e| e.to_string());
         let replay: Vec<Vec<u8>> = self
             .replay
             .iter()
@@ -27,16 +22,16 @@ impl EvaGen {
             .collect();
         let sections = [
             serde_json::to_vec(&self.rng).map_err(|e| e.to_string())?,
-            record(self.denoiser.clone().into_record())?,
-            optim(&self.denoiser_optim)?,
-            record(self.vib.clone().into_record())?,
-            optim(&self.vib_optim)?,
-            record(self.target.target().clone().into_record())?,
+            module_bytes(&self.denoiser)?,
+            optimizer_bytes(&self.denoiser_optim)?,
+            module_bytes(&self.vib)?,
+            optimizer_bytes(&self.vib_optim)?,
+            module_bytes(self.target.target())?,
             pack(&replay.iter().map(|r| &r[..]).collect::<Vec<_>>()),
             self.latents.to_bytes(),
             self.cib_targets.to_bytes(),
             self.twin.as_ref().map_or(Ok(Vec::new()), UniformTwin::to_bytes)?,
-            self.acting.as_ref().map_or(Ok(Vec::new()), |e| record(e.target().clone().into_record()))?,
+            self.acting.as_ref().map_or(Ok(Vec::new()), |e| module_bytes(e.target()))?,
         ];
         Ok(pack(&sections.each_ref().map(|s| &s[..])))
     }
@@ -64,31 +59,17 @@ impl EvaGen {
         }
         self.latents.restore(latents).map_err(|e| format!("latent moments: {e}"))?;
         self.cib_targets.restore(cib_targets).map_err(|e| format!("CIB target moments: {e}"))?;
-        let record = |b: &[u8], what: &str| {
-            ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
-        };
-        let fits =
-            |what: &'static str| move |e: burn::store::RecordError| format!("{what} does not fit: {e}");
-        let optim = |o: &ModuleOptimizer, b: &[u8], what: &str| {
-            o.clone().from_bytes(Bytes::from_bytes_vec(b.to_vec())).map_err(|e| format!("{what}: {e}"))
-        };
         self.rng = serde_json::from_slice(rng).map_err(|e| format!("random stream: {e}"))?;
-        self.denoiser =
-            self.denoiser.clone().try_load_record(record(denoiser, "denoiser")?).map_err(fits("denoiser"))?;
-        self.denoiser_optim = optim(&self.denoiser_optim, denoiser_optim, "denoiser optimizer")?;
+        self.denoiser = load_module(&self.denoiser, denoiser, "denoiser")?;
+        self.denoiser_optim = load_optimizer(&self.denoiser_optim, denoiser_optim, "denoiser optimizer")?;
         self.networks_changed();
-        self.vib = self.vib.clone().try_load_record(record(vib, "messenger")?).map_err(fits("messenger"))?;
-        self.vib_optim = optim(&self.vib_optim, vib_optim, "messenger optimizer")?;
-        let target = self
-            .target
-            .target()
-            .clone()
-            .try_load_record(record(target, "target encoder")?)
-            .map_err(fits("target encoder"))?;
+        self.vib = load_module(&self.vib, vib, "messenger")?;
+        self.vib_optim = load_optimizer(&self.vib_optim, vib_optim, "messenger optimizer")?;
+        let target = load_module(self.target.target(), target, "target encoder")?;
         self.target.set_target(target);
         if let Some(ema) = &mut self.acting {
-            let copy = ema.target().clone().try_load_record(record(acting, "acting denoiser")?);
-            ema.set_target(copy.map_err(fits("acting denoiser"))?);
+            let copy = load_module(ema.target(), acting, "acting denoiser")?;
+            ema.set_target(copy);
         }
         let r = &self.record;
         let want = [
