@@ -1,10 +1,11 @@
 //! `evagen baseline`: policies that need no training (random, the env's scripted heuristic)
 //! over fixed-seed episodes, as a Markdown table of every episode metric (mean ± std).
 
-use evagen_envs::make_env;
+use evagen_envs::make_env_with;
 use evagen_envs::rollout::play_episode;
 use rayon::prelude::*;
 
+use crate::envs::EnvOptionArgs;
 use crate::render::Policy;
 
 /// Arguments of `evagen baseline`.
@@ -22,6 +23,8 @@ pub struct BaselineArgs {
     /// Seed of the first episode.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    #[command(flatten)]
+    options: EnvOptionArgs,
 }
 
 fn mean_std(values: &[f64]) -> (f64, f64) {
@@ -34,10 +37,12 @@ fn mean_std(values: &[f64]) -> (f64, f64) {
 /// Runs `evagen baseline`.
 pub fn run(args: &BaselineArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
+    let options = args.options.options()?;
     for name in &args.names {
-        let names = make_env(name)?.metric_names();
+        let names = make_env_with(name, &options)?.metric_names();
         println!(
-            "\n`{name}`, {} episodes (seeds {}–{}):\n",
+            "\n`{name}`{}, {} episodes (seeds {}–{}):\n",
+            args.options.label(),
             args.episodes,
             args.seed,
             args.seed + args.episodes - 1
@@ -48,7 +53,7 @@ pub fn run(args: &BaselineArgs) -> anyhow::Result<()> {
             let rows: Vec<Vec<f64>> = (0..args.episodes)
                 .into_par_iter()
                 .map(|k| {
-                    let mut env = make_env(name).expect("built above");
+                    let mut env = make_env_with(name, &options).expect("built above");
                     let m = play_episode(env.as_mut(), args.seed + k, policy.into(), |_| {});
                     let head = [
                         f64::from(u8::from(m.success)) * 100.0,

@@ -4,7 +4,9 @@
 use std::time::Instant;
 
 use evagen_envs::env::random_legal_actions;
-use evagen_envs::{VecEnv, env_rng, make_env};
+use evagen_envs::{VecEnv, env_rng, make_env_with};
+
+use crate::envs::EnvOptionArgs;
 
 /// Arguments of `evagen bench env`.
 #[derive(clap::Args)]
@@ -33,6 +35,8 @@ pub struct BenchEnvArgs {
     /// Print a Markdown table instead of text.
     #[arg(long)]
     markdown: bool,
+    #[command(flatten)]
+    options: EnvOptionArgs,
 }
 
 /// Result of benchmarking one environment.
@@ -138,7 +142,8 @@ impl Progress {
 
 /// Times `args.repeat` runs of `args.steps` vectorised steps of `name`.
 fn bench_one(name: &str, args: &BenchEnvArgs, progress: &Progress) -> anyhow::Result<EnvBench> {
-    let envs = (0..args.envs).map(|_| make_env(name)).collect::<Result<Vec<_>, _>>()?;
+    let options = args.options.options()?;
+    let envs = (0..args.envs).map(|_| make_env_with(name, &options)).collect::<Result<Vec<_>, _>>()?;
     let mut venv = VecEnv::new(envs, args.seed, args.threads);
     let spec = venv.spec().clone();
     let mut rng = env_rng(args.seed, u64::MAX);

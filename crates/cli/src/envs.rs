@@ -1,6 +1,32 @@
 //! `evagen envs`: the registry as a table or JSON.
 
-use evagen_envs::registry;
+use evagen::config::Config;
+use evagen_envs::{EnvOptions, registry};
+
+/// `--set` for commands that build environments without a run: the env option keys of a run
+/// config (`combat.collisions`, `combat.enemy_ai`, `combat.script`).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct EnvOptionArgs {
+    /// Set an env option, e.g. `--set combat.collisions=push` (repeatable; the `[combat]` keys
+    /// of `evagen config --defaults`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+impl EnvOptionArgs {
+    /// The options these arguments give, or an error naming a key that is not an env option.
+    pub fn options(&self) -> anyhow::Result<EnvOptions> {
+        if let Some(bad) = self.set.iter().find(|s| !s.starts_with("combat.")) {
+            anyhow::bail!("--set {bad}: only env options (combat.*) apply here");
+        }
+        Ok(Config::resolve(&[], &self.set)?.env_options())
+    }
+
+    /// The options as `--set` arguments that reproduce them ("" for none).
+    pub fn label(&self) -> String {
+        self.set.iter().map(|s| format!(" --set {s}")).collect()
+    }
+}
 
 /// Arguments of `evagen envs`.
 #[derive(clap::Args)]

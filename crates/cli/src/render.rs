@@ -6,8 +6,10 @@ use std::path::PathBuf;
 use anyhow::Context;
 use evagen::config::EvalPolicy;
 use evagen::run::EvalOptions;
-use evagen_envs::make_env;
+use evagen_envs::make_env_with;
 use evagen_envs::render::write_gif;
+
+use crate::envs::EnvOptionArgs;
 use evagen_envs::rollout::{FixedPolicy, play_episode};
 use image::RgbImage;
 use plotters::prelude::*;
@@ -119,6 +121,9 @@ pub struct RenderArgs {
     /// Milliseconds per frame.
     #[arg(long, default_value_t = 80)]
     delay_ms: u32,
+    /// Env options (without `--run`; a run renders with its own).
+    #[command(flatten)]
+    options: EnvOptionArgs,
 }
 
 /// Runs `evagen render`.
@@ -135,6 +140,10 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
     let title;
     let (label, metrics) = match &args.run {
         Some(dir) => {
+            anyhow::ensure!(
+                args.options.label().is_empty(),
+                "--set: a run renders with its own env options (the [combat] table of its config.toml)"
+            );
             let opts = EvalOptions {
                 policy: args.sample.then_some(EvalPolicy::Sample),
                 checkpoint: args.checkpoint,
@@ -158,7 +167,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         }
         None => {
             let name = args.name.as_deref().expect("clap requires a name without --run");
-            let mut env = make_env(name)?;
+            let mut env = make_env_with(name, &args.options.options()?)?;
             legend = env.legend();
             let metrics =
                 play_episode(env.as_mut(), args.seed, args.policy.into(), |env| frames.push(env.render()));

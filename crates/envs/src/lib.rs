@@ -17,6 +17,6 @@ pub mod uavmec;
 pub mod vec_env;
 
 pub use env::{CountKey, EnvError, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
-pub use registry::{EnvInfo, make_env};
+pub use registry::{EnvInfo, EnvOptions, make_env, make_env_with};
 pub use seeding::{EnvRng, derive_seed, env_rng};
 pub use vec_env::{FinishedEpisode, VecEnv};

@@ -4,8 +4,17 @@
 use crate::env::{EnvError, EnvSpec, MultiAgentEnv};
 use crate::{combat, gridworld, uavmec};
 
+/// Options of an environment that its registry name leaves open (a run config's tables of the
+/// same names); suites ignore the options of other suites.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvOptions {
+    /// Combat's rules and scripted policy.
+    pub combat: combat::CombatOptions,
+}
+
 /// A suite's constructor: `None` when the name is not one of the suite's.
-type Build = fn(&str) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>>;
+type Build = fn(&str, &EnvOptions) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>>;
 
 /// One suite of environments: its preset names and a constructor by name.
 struct Suite {
@@ -15,9 +24,9 @@ struct Suite {
 
 /// Every suite the registry knows.
 const SUITES: &[Suite] = &[
-    Suite { names: gridworld::preset_names, build: gridworld::build },
-    Suite { names: combat::preset_names, build: combat::build },
-    Suite { names: uavmec::preset_names, build: uavmec::build },
+    Suite { names: gridworld::preset_names, build: |name, _| gridworld::build(name) },
+    Suite { names: combat::preset_names, build: |name, options| combat::build(name, &options.combat) },
+    Suite { names: uavmec::preset_names, build: |name, _| uavmec::build(name) },
 ];
 
 /// A registered environment and its spec.
@@ -35,9 +44,14 @@ pub fn names() -> Vec<String> {
     SUITES.iter().flat_map(|s| (s.names)()).collect()
 }
 
-/// Builds the environment registered as `name`.
+/// Builds the environment registered as `name` with the default options.
 pub fn make_env(name: &str) -> Result<Box<dyn MultiAgentEnv>, EnvError> {
-    SUITES.iter().find_map(|s| (s.build)(name)).unwrap_or_else(|| Err(unknown(name)))
+    make_env_with(name, &EnvOptions::default())
+}
+
+/// Builds the environment registered as `name` with `options`.
+pub fn make_env_with(name: &str, options: &EnvOptions) -> Result<Box<dyn MultiAgentEnv>, EnvError> {
+    SUITES.iter().find_map(|s| (s.build)(name, options)).unwrap_or_else(|| Err(unknown(name)))
 }
 
 /// Every registered environment with its spec.

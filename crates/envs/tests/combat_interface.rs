@@ -5,8 +5,8 @@ mod combat_support;
 
 use combat_support::Runner;
 use evagen_envs::combat::{
-    ATTACK_0, CombatConfig, DIRECTIONS, MAP_SIZE, METRICS, MOVE_AMOUNT, MOVE_NORTH, MapId, NOOP, RewardMode,
-    STOP, Script, Team,
+    ATTACK_0, CombatConfig, CombatOptions, DIRECTIONS, MAP_SIZE, METRICS, MOVE_AMOUNT, MOVE_NORTH, MapId,
+    NOOP, RewardMode, STOP, Script, Team,
 };
 use evagen_envs::{EnvRng, EpisodeMetrics, MultiAgentEnv, env_rng, make_env};
 
@@ -232,7 +232,10 @@ fn sparse_reward_pays_200_on_the_winning_step_only() {
     let (mut won, mut lost) = (0, 0);
     for seed in 0..20 {
         for map in [MapId::ThreeMarines, MapId::EightMarines] {
-            let (rewards, m) = scripted_episode(CombatConfig::clean(map), seed, &mut rng);
+            // Attacking the nearest enemy wins 8m and loses 3m most of the time (SMAClite's rules).
+            let options = CombatOptions { script: Script::AttackNearest, ..CombatOptions::default() };
+            let (rewards, m) =
+                scripted_episode(CombatConfig { options, ..CombatConfig::clean(map) }, seed, &mut rng);
             let (last, rest) = rewards.split_last().unwrap();
             assert!(rest.iter().all(|&r| r == 0.0), "{rewards:?}");
             let n = map.scenario().n_enemies as f32;
@@ -260,8 +263,11 @@ fn dense_reward_is_smacs_and_sums_to_20_on_a_perfect_win() {
     let mut rng = env_rng(2, 2);
     let mut wins = 0;
     for map in [MapId::ThreeMarines, MapId::EightMarines] {
-        let config =
-            CombatConfig { reward: RewardMode::Dense, script: Script::FocusFire, ..CombatConfig::clean(map) };
+        let config = CombatConfig {
+            reward: RewardMode::Dense,
+            options: CombatOptions { script: Script::AttackNearest, ..CombatOptions::default() },
+            ..CombatConfig::clean(map)
+        };
         for seed in 0..10 {
             let (rewards, m) = scripted_episode(config, seed, &mut rng);
             assert!(rewards.iter().all(|&r| r >= 0.0));

@@ -5,7 +5,9 @@
 mod combat_support;
 
 use combat_support::Runner;
-use evagen_envs::combat::{ATTACK_0, CombatConfig, Layout, METRICS, MOVE_NORTH, MapId, STOP, Script, Team};
+use evagen_envs::combat::{
+    ATTACK_0, CombatConfig, CombatOptions, Layout, METRICS, MOVE_NORTH, MapId, STOP, Script, Team,
+};
 use evagen_envs::env_rng;
 
 /// Every observation row's range: enemy rows, then ally rows.
@@ -18,7 +20,12 @@ fn rows(l: &Layout) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
 /// observations (clean, stressed) to `compare`. Seeds start at `1000 × map index` so that
 /// different maps draw independent stressor streams.
 fn lockstep(stressed: CombatConfig, episodes: u64, mut compare: impl FnMut(&Layout, &[f32], &[f32])) {
-    let clean_config = CombatConfig { occlusion: 0.0, noise: 0.0, script: Script::FocusFire, ..stressed };
+    let clean_config = CombatConfig {
+        occlusion: 0.0,
+        noise: 0.0,
+        options: CombatOptions { script: Script::FocusFire, ..CombatOptions::default() },
+        ..stressed
+    };
     let (mut clean, mut noisy) = (Runner::new(clean_config), Runner::new(stressed));
     let mut rng = env_rng(4, 4);
     let first = 1000 * stressed.map as u64;

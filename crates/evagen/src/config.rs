@@ -11,6 +11,8 @@ use toml::Value;
 
 use crate::bonus::{BonusKind, MaceConfig};
 use crate::cmimc::CmimcConfig;
+use crate::envs::EnvOptions;
+use crate::envs::combat::CombatOptions;
 use crate::error::{Error, nearest};
 use crate::eva::config::EvaConfig;
 use crate::explaboff::ExplabOffConfig;
@@ -162,6 +164,8 @@ pub struct Config {
     pub cmimc: CmimcConfig,
     /// ExplabOff's settings (read by the `explaboff` recipe).
     pub explaboff: ExplabOffConfig,
+    /// Combat's rules (collisions, enemy targeting) and scripted policy (read by combat envs).
+    pub combat: CombatOptions,
 }
 
 impl Default for Config {
@@ -188,6 +192,7 @@ impl Default for Config {
             mace: MaceConfig::default(),
             cmimc: CmimcConfig::default(),
             explaboff: ExplabOffConfig::default(),
+            combat: CombatOptions::default(),
         }
     }
 }
@@ -347,6 +352,11 @@ impl Config {
     }
 
     /// The run's name for its method: the algorithm, with `+mace` where the bonus is an
+    /// The options of this run's environments beyond their registry name.
+    pub fn env_options(&self) -> EnvOptions {
+        EnvOptions { combat: self.combat }
+    }
+
     /// extension of a recipe that has none of its own (e.g. `mappo+mace`).
     pub fn label(&self) -> String {
         match Recipe::by_name(&self.algo).map(|r| r.bonus) {
@@ -477,7 +487,7 @@ impl Config {
         }
         crate::device::device(&self.device)?;
         Recipe::by_name(&self.algo)?;
-        crate::envs::make_env(&self.env)?;
+        crate::envs::make_env_with(&self.env, &self.env_options())?;
         Ok(())
     }
 }

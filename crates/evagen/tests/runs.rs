@@ -270,7 +270,8 @@ fn sampled_evaluation_is_reproducible_and_differs_from_greedy() {
             ["env=pass/VMD", "n_envs=4", "rollout_len=10", "steps=40", &format!("eval_policy={policy}")]
                 .map(String::from);
         let c = Config::resolve(&[], &sets).unwrap();
-        let mut t = Trainer::new(c, evagen::trainer::registry_factory("pass/VMD")).unwrap();
+        let factory = evagen::trainer::registry_factory(&c);
+        let mut t = Trainer::new(c, factory).unwrap();
         let (a, b) = (t.evaluate(8).unwrap(), t.evaluate(8).unwrap());
         assert_eq!((a.mean_length, a.mean_return), (b.mean_length, b.mean_return), "{policy}");
         a.mean_return

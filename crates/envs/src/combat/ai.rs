@@ -1,16 +1,23 @@
-//! SMAC's scripted enemy, approximately: attack-move with "closest / already engaged" targeting.
+//! SMAC's scripted enemy: attack-move, with two targeting rules ([`super::EnemyAi`]).
 //!
-//! SMAClite's `AttackMoveCommand` (`unit_command.py`) acquires the closest ally within the scan
-//! range (5 + the ally's radius) and walks to the attack point while it has none. SC2's
-//! built-in AI also stays on a target it is fighting, prefers a target it can hit now, and
-//! answers units that shoot it while its own target is out of reach (what the SMAC
-//! "alternating fire" trick on 2m_vs_1z exploits). Every tick, each attack-moving enemy:
+//! [`attack_move`], the default, is SMAClite's `AttackMoveCommand` (`unit_command.py`, and
+//! `smaclite.py::__world_step`, which hands each enemy the allies attacking it): every tick an
+//! attack-moving enemy
+//! 1. drops a dead target, keeps a target that is attacking it, and drops any other target that
+//!    is out of its weapon reach;
+//! 2. without a target, acquires the closest live ally within its scan range (5 + the ally's
+//!    radius, from its centre), or else an ally that is attacking it, wherever it is;
+//! 3. with none, walks on to the attack point.
+//!
+//! [`retarget`] is this suite's earlier approximation of SC2's built-in AI: an enemy stays on its
+//! target while it is within sight and turns on whoever hit it last only after chasing for
+//! [`RETARGET_TICKS`]. Every tick, each attack-moving enemy:
 //! 1. drops its target once it is dead or beyond the enemy's sight range (it got away);
 //! 2. while its target is out of weapon reach, switches to the closest ally in reach, or else,
 //!    once it has chased the target for [`RETARGET_TICKS`], to an ally that hit it last tick;
 //! 3. with no target, acquires the closest ally within the scan range, or else one that hit it.
 //!
-//! Ties go to the lower agent index.
+//! Ties go to the lower agent index under both rules.
 
 use super::world::{Command, Unit};
 
@@ -27,6 +34,27 @@ fn closest(units: &[Unit], n_allies: usize, me: &Unit, radius: impl Fn(&Unit) ->
         }
     }
     best.map(|(i, _)| i)
+}
+
+/// SMAClite's targeting: updates the target of every live attack-moving unit; allies are
+/// `units[..n_allies]`.
+pub(super) fn attack_move(units: &mut [Unit], n_allies: usize) {
+    for e in n_allies..units.len() {
+        let me = units[e];
+        if !me.alive() || !matches!(me.command, Command::AttackMove(_)) {
+            continue;
+        }
+        let s = me.stats();
+        let attacking_me = |a: &Unit| a.alive() && a.attack_target() == Some(e as u8);
+        let kept = me.target.filter(|&t| {
+            let a = &units[usize::from(t)];
+            a.alive() && (attacking_me(a) || me.pos.dist(a.pos) <= s.reach(a.stats().radius))
+        });
+        let target = kept
+            .or_else(|| closest(units, n_allies, &me, |a| s.scan_range + a.stats().radius))
+            .or_else(|| units[..n_allies].iter().position(attacking_me).map(|a| a as u8));
+        units[e].target = target;
+    }
 }
 
 /// Updates the target of every live attack-moving unit; allies are `units[..n_allies]`.
@@ -75,6 +103,54 @@ mod tests {
         z.command = Command::AttackMove(Vec2::new(0.0, 0.0));
         v.push(z);
         v
+    }
+
+    #[test]
+    fn attack_move_acquires_the_closest_ally_within_scan_range_or_an_attacker() {
+        // Scan range 5 + marine radius 0.375 from the zealot's centre.
+        let mut u = units(&[(10.0, 10.0), (14.0, 10.0), (15.0, 14.0)], (15.3, 10.0));
+        attack_move(&mut u, 3);
+        assert_eq!(u[3].target, Some(1), "ally 1 is 1.3 away, ally 2 4.0");
+        let mut far = units(&[(10.0, 10.0), (4.0, 10.0)], (15.4, 10.0));
+        attack_move(&mut far, 2);
+        assert_eq!(far[2].target, None, "nobody within 5.375: it walks on");
+        // Out of scan range, an ally ordered to attack it is acquired wherever it stands.
+        far[1].command = Command::Attack(2);
+        attack_move(&mut far, 2);
+        assert_eq!(far[2].target, Some(1));
+    }
+
+    #[test]
+    fn attack_move_keeps_an_attacker_and_drops_others_out_of_reach() {
+        // Zealot reach on a marine: 0.1 + 0.5 + 0.375 = 0.975.
+        let mut u = units(&[(14.2, 10.0), (21.0, 10.0)], (15.0, 10.0));
+        u[2].target = Some(0);
+        attack_move(&mut u, 2);
+        assert_eq!(u[2].target, Some(0), "in reach: kept");
+        // Ally 0 walks off (not attacking): once out of reach it is dropped, and the closest
+        // ally within scan range is taken instead; here that is ally 0 itself again at 3.0.
+        u[0].pos = Vec2::new(12.0, 10.0);
+        attack_move(&mut u, 2);
+        assert_eq!(u[2].target, Some(0));
+        // Beyond scan range and not attacking: dropped for ally 1, which is shooting it.
+        u[0].pos = Vec2::new(5.0, 10.0);
+        u[1].command = Command::Attack(2);
+        attack_move(&mut u, 2);
+        assert_eq!(u[2].target, Some(1));
+        // Ally 1 keeps shooting from 6 away, out of melee reach: it stays the target even
+        // though ally 0 comes closer (within scan range).
+        u[0].pos = Vec2::new(12.0, 10.0);
+        attack_move(&mut u, 2);
+        assert_eq!(u[2].target, Some(1));
+        // It stops shooting: out of reach, it is dropped for the closest in scan range.
+        u[1].command = Command::Idle;
+        attack_move(&mut u, 2);
+        assert_eq!(u[2].target, Some(0));
+        // A dead target is dropped even while it was attacking.
+        u[0].command = Command::Attack(2);
+        u[0].hp = 0.0;
+        attack_move(&mut u, 2);
+        assert_eq!(u[2].target, None);
     }
 
     #[test]

@@ -8,7 +8,7 @@ use super::scripted;
 use super::stressors::Perception;
 use super::units::STEP_MUL;
 use super::world::{Command, Team, Unit, World};
-use super::{CombatConfig, RewardMode};
+use super::{CombatConfig, CombatOptions, RewardMode};
 use crate::env::EnvError;
 use crate::env::{EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views};
 use crate::seeding::{EnvRng, env_rng};
@@ -100,7 +100,8 @@ impl CombatEnv {
     pub fn new(name: &str, config: CombatConfig) -> Result<Self, EnvError> {
         config.validate(name)?;
         let scenario = config.map.scenario();
-        let world = World::new(scenario, config.decoys, config.cooldown_jitter);
+        let rules = CombatOptions { enemy_ai: config.options.enemy_ai.on(config.map), ..config.options };
+        let world = World::new(scenario, config.decoys, config.cooldown_jitter, rules);
         let layout = Layout::new(&world);
         let enemy = scenario.enemy.stats();
         // SMAC `max_reward`: n_enemies · 10 + 200 + Σ (health_max + shield_max).
@@ -294,7 +295,7 @@ impl MultiAgentEnv for CombatEnv {
     }
 
     fn scripted_actions(&mut self, _rng: &mut EnvRng, actions: &mut [usize]) {
-        scripted::act(self, self.config.script, actions);
+        scripted::act(self, self.config.options.script, actions);
     }
 
     fn render(&self) -> image::RgbImage {

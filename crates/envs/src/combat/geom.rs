@@ -1,6 +1,6 @@
 //! A 2-D vector in map units (the map's x to the east, y to the north).
 
-use std::ops::{Add, Mul, Sub};
+use std::ops::{Add, Mul, Neg, Sub};
 
 /// A point or displacement on the map.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -37,10 +37,28 @@ impl Vec2 {
         self.x * other.x + self.y * other.y
     }
 
+    /// The 2-D cross product `self.x · other.y − self.y · other.x`: positive when `other`
+    /// points to the left of `self`.
+    pub fn cross(self, other: Vec2) -> f32 {
+        self.x * other.y - self.y * other.x
+    }
+
     /// This vector scaled to length 1, or zero if it is (nearly) zero.
     pub fn unit(self) -> Vec2 {
         let l = self.len();
         if l > 1e-6 { self * (1.0 / l) } else { Vec2::default() }
+    }
+}
+
+/// Sorts unit indices by `key` with an insertion sort: linear time on the nearly sorted order
+/// that the last tick left (units move little per tick), and stable.
+pub(super) fn sort_nearly_sorted(order: &mut [u8], key: impl Fn(u8) -> f32) {
+    for k in 1..order.len() {
+        let mut m = k;
+        while m > 0 && key(order[m - 1]) > key(order[m]) {
+            order.swap(m - 1, m);
+            m -= 1;
+        }
     }
 }
 
@@ -55,6 +73,13 @@ impl Sub for Vec2 {
     type Output = Vec2;
     fn sub(self, o: Vec2) -> Vec2 {
         Vec2::new(self.x - o.x, self.y - o.y)
+    }
+}
+
+impl Neg for Vec2 {
+    type Output = Vec2;
+    fn neg(self) -> Vec2 {
+        Vec2::new(-self.x, -self.y)
     }
 }
 

@@ -6,6 +6,12 @@
 //! scripted enemy (attack-move), and SMAC's agent interface: action ids and masks,
 //! observation and state layouts ([`Layout`]).
 //!
+//! Group fights follow SMAClite's rules by default ([`CombatOptions`]): ORCA collision
+//! avoidance, in which a firing unit holds its ground and others walk around it
+//! ([`Collisions::Orca`]), and SMAClite's attack-move targeting ([`EnemyAi::AttackMove`]).
+//! This suite's first rules stay available for comparison: overlapping units pushed apart
+//! ([`Collisions::Push`]) and an enemy that sticks to its target ([`EnemyAi::Retarget`]).
+//!
 //! Rewards ([`RewardMode`]): the paper and MACE use the **sparse** reward, 0 on every step and
 //! +200 on a win (MACE `StarCraft2_Env.py` with `--reward_sparse`); SMAC's scaled dense reward
 //! is available too. A timeout truncates the episode (MACE marks it `bad_transition`).
@@ -19,6 +25,7 @@ mod encode;
 mod env;
 mod geom;
 mod maps;
+mod orca;
 mod render;
 mod scripted;
 mod stressors;
@@ -47,6 +54,59 @@ pub const DEFAULT_DECOY_SHARE: f32 = 0.1;
 pub const MAX_DECOYS: usize = 32;
 /// Name of the dense-reward preset of every map.
 pub const DENSE_PRESET: &str = "dense";
+
+/// How units keep out of each other (`combat.collisions`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Collisions {
+    /// SMAClite's: ORCA collision avoidance; units that stand (firing, stopped) are never moved.
+    #[default]
+    Orca,
+    /// Overlapping units are pushed apart after moving, half the overlap each (SMAX's rule).
+    Push,
+}
+
+/// How the scripted enemy picks its targets (`combat.enemy_ai`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EnemyAi {
+    /// [`EnemyAi::AttackMove`] on 3m and 8m, [`EnemyAi::Retarget`] on 2m_vs_1z: under
+    /// SMAClite's rule a zealot chasing a marine that runs off (out of its 0.975 reach) drops it
+    /// only to take the nearest marine within its scan range of 5.375 again, which is still the
+    /// runner (both move at 3.15), while the marine shooting it stands at its 5.875 reach, out
+    /// of scan range: the zealot never turns, so kiting cannot win (0 of 100 scripted episodes).
+    /// SMAC's 2m_vs_1z is won by exactly that alternation, as SC2's zealot turns on its attacker.
+    #[default]
+    Auto,
+    /// SMAClite's attack-move: keep an attacker, drop a target out of reach, else take the
+    /// nearest ally in scan range.
+    AttackMove,
+    /// Stick to a target while it is in sight; turn on an attacker after 1 s of chasing.
+    Retarget,
+}
+
+impl EnemyAi {
+    /// The rule played on `map` ([`EnemyAi::Auto`] resolved).
+    pub fn on(self, map: MapId) -> EnemyAi {
+        match (self, map) {
+            (EnemyAi::Auto, MapId::TwoMarinesVsZealot) => EnemyAi::Retarget,
+            (EnemyAi::Auto, _) => EnemyAi::AttackMove,
+            (rule, _) => rule,
+        }
+    }
+}
+
+/// The options of a combat env that its registry name leaves open: a run's `[combat]` table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CombatOptions {
+    /// Collision model.
+    pub collisions: Collisions,
+    /// Enemy targeting.
+    pub enemy_ai: EnemyAi,
+    /// The policy of [`MultiAgentEnv::scripted_actions`] (rendering, `evagen baseline`).
+    pub script: Script,
+}
 
 /// How the team reward is computed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,8 +141,8 @@ pub struct CombatConfig {
     /// Whether weapon cooldowns restart with SMAX's random jitter of U(−1, 2) ticks (the only
     /// randomness of a battle besides the shuffled firing order and the attack point).
     pub cooldown_jitter: bool,
-    /// Policy of [`MultiAgentEnv::scripted_actions`].
-    pub script: Script,
+    /// Collisions, enemy targeting and the scripted policy.
+    pub options: CombatOptions,
 }
 
 /// The Table 2 presets: (name, occlusion σ, noise D, decoys C).
@@ -107,7 +167,7 @@ impl CombatConfig {
             episode_limit: map.scenario().episode_limit,
             decoy_share: DEFAULT_DECOY_SHARE,
             cooldown_jitter: true,
-            script: Script::Kite,
+            options: CombatOptions::default(),
         }
     }
 
@@ -156,11 +216,12 @@ pub fn preset_names() -> Vec<String> {
     MapId::ALL.iter().flat_map(|m| presets.clone().map(move |p| format!("{}/{p}", m.name()))).collect()
 }
 
-/// Builds the combat env registered as `name`, or `None` if the name is not a combat one.
-pub fn build(name: &str) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>> {
+/// Builds the combat env registered as `name` with `options`, or `None` if the name is not a
+/// combat one.
+pub fn build(name: &str, options: &CombatOptions) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>> {
     let (map, preset) = name.split_once('/')?;
     let map = *MapId::ALL.iter().find(|m| m.name() == map)?;
-    let config = CombatConfig::preset(map, preset)?;
+    let config = CombatConfig { options: *options, ..CombatConfig::preset(map, preset)? };
     Some(CombatEnv::new(name, config).map(|e| Box::new(e) as Box<dyn MultiAgentEnv>))
 }
 

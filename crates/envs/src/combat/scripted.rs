@@ -1,6 +1,6 @@
 //! Privileged scripted policies (they read the true state) for tests and rendering.
 //!
-//! Both only ever pick legal actions and ignore decoys (they know which units are real).
+//! All only ever pick legal actions and ignore decoys (they know which units are real).
 
 use super::encode::{ATTACK_0, DIRECTIONS, MOVE_NORTH, NOOP, SIGHT_RANGE, STOP};
 use super::env::CombatEnv;
@@ -8,8 +8,9 @@ use super::geom::Vec2;
 use super::units::{STEP_MUL, TICK};
 use super::world::{Team, Unit};
 
-/// Which scripted policy [`crate::MultiAgentEnv::scripted_actions`] runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which scripted policy [`crate::MultiAgentEnv::scripted_actions`] runs (`combat.script`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Script {
     /// Agents attack real enemies in focus order, the weakest (health + shield) first, ties to
     /// the one nearest the team's centre, each taking the first it may attack that the shots
@@ -19,7 +20,13 @@ pub enum Script {
     /// Focus fire, but an agent first walks away from a shorter-ranged enemy that is about to
     /// reach it (kiting). On 2m_vs_1z the zealot then turns on the other marine, which shoots
     /// it meanwhile; on the marine maps this is plain focus fire.
+    #[default]
     Kite,
+    /// Every agent attacks the nearest enemy it may attack, or else walks towards the nearest
+    /// enemy.
+    AttackNearest,
+    /// Every agent stops, every step: the enemy comes and wins.
+    StandStill,
 }
 
 /// How far a unit at full speed walks in one agent step.
@@ -81,6 +88,43 @@ fn hit_value(attacker: &Unit, target: &Unit) -> f32 {
 
 /// Writes the scripted action of every agent.
 pub(super) fn act(env: &CombatEnv, script: Script, actions: &mut [usize]) {
+    match script {
+        Script::FocusFire => focus_fire(env, false, actions),
+        Script::Kite => focus_fire(env, true, actions),
+        Script::AttackNearest => attack_nearest(env, actions),
+        Script::StandStill => {
+            for (a, u) in actions.iter_mut().zip(env.units()) {
+                *a = if u.alive() { STOP } else { NOOP };
+            }
+        }
+    }
+}
+
+/// [`Script::AttackNearest`].
+fn attack_nearest(env: &CombatEnv, actions: &mut [usize]) {
+    let (units, na) = (env.units(), env.layout().n_actions);
+    for (i, action) in actions.iter_mut().enumerate() {
+        let me = &units[i];
+        let mask = &env.avail()[i * na..(i + 1) * na];
+        let dist = |j: &usize| me.pos.dist(units[usize::from(env.slots()[*j])].pos);
+        let real = |j: &usize| units[usize::from(env.slots()[*j])].team == Team::Enemy;
+        let nearest = (0..env.slots().len())
+            .filter(real)
+            .filter(|&j| mask[ATTACK_0 + j])
+            .min_by(|a, b| dist(a).total_cmp(&dist(b)));
+        *action = match nearest {
+            _ if !me.alive() => NOOP,
+            Some(j) => ATTACK_0 + j,
+            None => enemies(env)
+                .min_by(|a, b| me.pos.dist(a.pos).total_cmp(&me.pos.dist(b.pos)))
+                .and_then(|e| best_move(mask, |dir| dir.dot(e.pos - me.pos)))
+                .unwrap_or(STOP),
+        };
+    }
+}
+
+/// [`Script::FocusFire`], or [`Script::Kite`] with `kite`.
+fn focus_fire(env: &CombatEnv, kite: bool, actions: &mut [usize]) {
     let units = env.units();
     let layout = env.layout();
     let (n, na) = (layout.n_agents, layout.n_actions);
@@ -119,11 +163,8 @@ pub(super) fn act(env: &CombatEnv, script: Script, actions: &mut [usize]) {
             *action = NOOP;
             continue;
         }
-        let escape = match script {
-            Script::Kite => danger(env, i).and_then(|from| retreat(env, i, from, mask)),
-            Script::FocusFire => None,
-        };
-        if let Some(m) = escape {
+        let escape = kite.then(|| danger(env, i).and_then(|from| retreat(env, i, from, mask)));
+        if let Some(m) = escape.flatten() {
             *action = m;
             continue;
         }

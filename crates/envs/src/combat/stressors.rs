@@ -23,6 +23,7 @@ use rand_distr::{Distribution, Normal};
 
 use super::geom::Vec2;
 use super::maps::{MAP_SIZE, Terrain};
+use super::world::Unit;
 use crate::seeding::EnvRng;
 
 /// The per-observation stressors: occlusion and noise.
@@ -60,14 +61,17 @@ impl Perception {
     }
 }
 
-/// A uniformly random point where a unit of `radius` stands fully on pathable ground.
-pub fn decoy_position(terrain: Terrain, radius: f32, rng: &mut EnvRng) -> Vec2 {
+/// A uniformly random point where a unit of `radius` stands fully on pathable ground without
+/// touching any of the units `placed`.
+pub(super) fn decoy_position(terrain: Terrain, radius: f32, placed: &[Unit], rng: &mut EnvRng) -> Vec2 {
     let fits = |p: Vec2| {
         [(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0), (0.0, 0.0)]
             .iter()
             .all(|&(dx, dy)| terrain.pathable(p + Vec2::new(dx, dy) * radius))
+            && placed.iter().all(|u| p.dist(u.pos) > radius + u.stats().radius)
     };
-    // At least half of every map is pathable, so 64 tries fail with probability < 2⁻⁶⁴.
+    // At least half of every map is pathable and the units cover under a tenth of it, so 64
+    // tries fail with probability < 2⁻³².
     (0..64)
         .map(|_| Vec2::new(rng.random::<f32>(), rng.random::<f32>()) * MAP_SIZE)
         .find(|&p| fits(p))
@@ -77,6 +81,7 @@ pub fn decoy_position(terrain: Terrain, radius: f32, rng: &mut EnvRng) -> Vec2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::combat::{Team, UnitKind};
     use crate::seeding::env_rng;
 
     #[test]
@@ -85,8 +90,10 @@ mod tests {
         for terrain in [Terrain::Band, Terrain::Octagon] {
             let (mut lo, mut hi) = (Vec2::new(32.0, 32.0), Vec2::default());
             for _ in 0..2000 {
-                let p = decoy_position(terrain, 0.5, &mut rng);
+                let placed = [Unit::new(UnitKind::Zealot, Team::Enemy, Vec2::new(16.0, 16.0))];
+                let p = decoy_position(terrain, 0.5, &placed, &mut rng);
                 assert!(terrain.pathable(p + Vec2::new(0.5, 0.0)) && terrain.pathable(p));
+                assert!(p.dist(placed[0].pos) > 1.0, "{p:?} touches the placed unit");
                 lo = Vec2::new(lo.x.min(p.x), lo.y.min(p.y));
                 hi = Vec2::new(hi.x.max(p.x), hi.y.max(p.y));
             }

@@ -1,13 +1,14 @@
 //! The simulation: units, their commands and the SMAClite-style game tick.
 //!
 //! One tick (1/16 s) follows SMAClite's `__world_step` (`smaclite/env/smaclite.py`):
-//! 1. enemies on attack-move pick targets ([`super::ai`]);
+//! 1. enemies on attack-move pick targets ([`super::ai`], by the [`EnemyAi`] rule);
 //! 2. every unit turns its command into a preferred velocity, standing still when its attack
 //!    target is within weapon reach (`unit_command.py`);
-//! 3. units move, sliding along unpathable cells;
-//! 4. overlapping units are pushed apart (SMAX's simple simultaneous rule replaces SMAClite's
-//!    ORCA solver: docs/specs.md §2.12);
-//! 5. in a freshly shuffled order (SMAClite shuffles too), every fighting unit counts its
+//! 3. with [`Collisions::Orca`] (SMAClite's), ORCA turns the preferred velocities into ones that
+//!    keep units apart ([`super::orca`]) and units move; with [`Collisions::Push`] (SMAX's
+//!    simple rule), units move and overlapping ones are then pushed apart. Either way a move
+//!    slides along unpathable cells;
+//! 4. in a freshly shuffled order (SMAClite shuffles too), every fighting unit counts its
 //!    weapon and shield timers down and fires if its target is in reach and its weapon is ready;
 //!    the weapon's cooldown then restarts with SMAX's random jitter (optional; SMAX bases it on
 //!    pysc2's notes on SC2's randomness).
@@ -18,14 +19,20 @@
 use rand::Rng;
 use rand::seq::SliceRandom;
 
-use super::geom::Vec2;
+use super::geom::{Vec2, sort_nearly_sorted};
 use super::maps::{Scenario, Terrain};
+use super::orca::{Body, Orca};
 use super::units::{
     MAX_JITTER_TICKS, MIN_ARMORED_DAMAGE, MIN_JITTER_TICKS, SHIELD_DELAY_TICKS, SHIELD_REGEN_PER_TICK, TICK,
     UnitKind, UnitStats,
 };
-use super::{ai, stressors};
+use super::{Collisions, CombatOptions, EnemyAi, ai, stressors};
 use crate::seeding::EnvRng;
+
+/// Most separation passes after ORCA's moves in one tick in which standing units hold.
+const HOLDING_PASSES: usize = 4;
+/// Most further passes, in which every unit gives way, for a jam the first ones leave.
+const JAM_PASSES: usize = 16;
 
 /// Which side a unit is on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -193,12 +200,21 @@ pub(super) struct World {
     max_contact: f32,
     /// Whether weapon cooldowns get SMAX's random jitter.
     jitter: bool,
+    /// Collision model and enemy targeting.
+    collisions: Collisions,
+    /// Enemy targeting rule.
+    enemy_ai: EnemyAi,
+    /// Every unit as ORCA sees it, with its velocity of the last tick.
+    bodies: Vec<Body>,
+    /// ORCA's buffers.
+    orca: Orca,
 }
 
 impl World {
     /// A world for `scenario` with `n_decoys` decoys (units are placed by [`World::reset`]);
-    /// `jitter` turns on the random weapon-cooldown jitter.
-    pub(super) fn new(scenario: Scenario, n_decoys: usize, jitter: bool) -> Self {
+    /// `jitter` turns on the random weapon-cooldown jitter; `options` picks the rules (an
+    /// unresolved [`EnemyAi::Auto`] plays attack-move).
+    pub(super) fn new(scenario: Scenario, n_decoys: usize, jitter: bool, options: CombatOptions) -> Self {
         let (na, ne) = (scenario.n_allies, scenario.n_enemies);
         let mut spawn = vec![Vec2::default(); na + ne];
         scenario.ally_spawn.place(scenario.ally.stats().radius, false, &mut spawn[..na]);
@@ -229,6 +245,10 @@ impl World {
             push: vec![Vec2::default(); n],
             max_contact: 2.0 * scenario.ally.stats().radius.max(scenario.enemy.stats().radius),
             jitter,
+            collisions: options.collisions,
+            enemy_ai: options.enemy_ai,
+            bodies: vec![Body::default(); n],
+            orca: Orca::new(n),
         }
     }
 
@@ -248,16 +268,22 @@ impl World {
         for (k, o) in self.by_x.iter_mut().enumerate() {
             *o = k as u8;
         }
+        self.orca.reset();
         let terrain = self.scenario.terrain;
-        for (i, u) in self.units.iter_mut().enumerate() {
+        for i in 0..self.units.len() {
+            let u = self.units[i];
             let pos = match self.spawn.get(i) {
                 Some(&p) => p,
-                None => stressors::decoy_position(terrain, u.stats().radius, rng),
+                None => stressors::decoy_position(terrain, u.stats().radius, &self.units[..i], rng),
             };
-            *u = Unit::new(u.kind, u.team, pos);
+            self.units[i] = Unit::new(u.kind, u.team, pos);
             if u.team == Team::Enemy {
-                u.command = Command::AttackMove(self.attack_point);
+                self.units[i].command = Command::AttackMove(self.attack_point);
             }
+        }
+        for (b, u) in self.bodies.iter_mut().zip(&self.units) {
+            let s = u.stats();
+            *b = Body { radius: s.radius, max_speed: s.speed, ..Body::default() };
         }
     }
 
@@ -280,18 +306,27 @@ impl World {
 
     /// Advances the world by one tick.
     pub(super) fn tick(&mut self, rng: &mut EnvRng) {
-        ai::retarget(&mut self.units, self.scenario.n_allies);
+        match self.enemy_ai {
+            EnemyAi::AttackMove | EnemyAi::Auto => ai::attack_move(&mut self.units, self.scenario.n_allies),
+            EnemyAi::Retarget => ai::retarget(&mut self.units, self.scenario.n_allies),
+        }
         for u in &mut self.units {
             u.hit_by = None;
         }
         self.plan();
-        let terrain = self.scenario.terrain;
-        for (u, &v) in self.units.iter_mut().zip(&self.velocity) {
-            if u.alive() {
-                u.pos = slide(terrain, u.pos, u.pos + v * TICK);
+        match self.collisions {
+            Collisions::Orca => {
+                self.avoid();
+                self.advance();
+                // Movers make room; if a jam leaves them none, standing units give way too.
+                let _ = (0..HOLDING_PASSES).all(|_| self.separate(true))
+                    && (0..JAM_PASSES).all(|_| self.separate(false));
+            }
+            Collisions::Push => {
+                self.advance();
+                self.separate(false);
             }
         }
-        self.separate();
         self.order.shuffle(rng);
         for k in 0..self.order.len() {
             self.update_and_fire(usize::from(self.order[k]), rng);
@@ -332,23 +367,47 @@ impl World {
         }
     }
 
-    /// Pushes every overlapping pair of live units apart by half the overlap each.
+    /// Replaces the preferred velocities by ORCA's.
+    fn avoid(&mut self) {
+        for ((b, u), &pref) in self.bodies.iter_mut().zip(&self.units).zip(&self.velocity) {
+            b.pos = u.pos;
+            b.pref = pref;
+            b.solid = u.alive();
+        }
+        let (a, e) = (self.scenario.ally.stats(), self.scenario.enemy.stats());
+        let (max_radius, max_speed) = (a.radius.max(e.radius), a.speed.max(e.speed));
+        self.orca.velocities(&self.bodies, TICK, max_radius, max_speed, &mut self.velocity);
+    }
+
+    /// Moves every live unit by its velocity, sliding along unpathable cells, and keeps the
+    /// velocity it really had for ORCA's next tick.
+    fn advance(&mut self) {
+        let terrain = self.scenario.terrain;
+        for ((u, &v), b) in self.units.iter_mut().zip(&self.velocity).zip(&mut self.bodies) {
+            if u.alive() {
+                let to = slide(terrain, u.pos, u.pos + v * TICK);
+                b.vel = (to - u.pos) * (1.0 / TICK);
+                u.pos = to;
+            }
+        }
+    }
+
+    /// Pushes every overlapping pair of live units apart: by half the overlap each, or, with
+    /// `hold_standing`, all of it onto the unit that moves this tick if the other stands (two
+    /// standing units stay). After ORCA this removes what its least-violation fallback leaves
+    /// in a jam (a tick repeats it, as a push can close another gap).
+    /// Returns whether it moved anything.
     ///
     /// As in SMAX (`smax_env.py::_push_units_away`), all pushes are computed from the same
     /// positions and summed, so the result does not depend on the order of the pairs. Pairs
-    /// are found by sweep and prune: units are kept sorted by x (an insertion sort, linear on
-    /// the nearly sorted order of the last tick) and only pairs closer in x than the largest
-    /// contact distance are tested.
-    fn separate(&mut self) {
+    /// are found by sweep and prune: units are kept sorted by x and only pairs closer in x than
+    /// the largest contact distance are tested.
+    fn separate(&mut self, hold_standing: bool) -> bool {
         let units = &self.units;
+        let bodies = &self.bodies;
+        let held = |i: usize| hold_standing && bodies[i].pref == Vec2::default();
         let by_x = &mut self.by_x;
-        for k in 1..by_x.len() {
-            let mut m = k;
-            while m > 0 && units[usize::from(by_x[m - 1])].pos.x > units[usize::from(by_x[m])].pos.x {
-                by_x.swap(m - 1, m);
-                m -= 1;
-            }
-        }
+        sort_nearly_sorted(by_x, |i| units[usize::from(i)].pos.x);
         self.push.fill(Vec2::default());
         for (a, &i) in by_x.iter().enumerate() {
             let i = usize::from(i);
@@ -366,20 +425,29 @@ impl World {
                 if !units[j].alive() || d.len_sq() >= contact * contact {
                     continue;
                 }
+                let (share_lo, share_hi) = match (held(lo), held(hi)) {
+                    (false, false) => (0.5, 0.5),
+                    (true, false) => (0.0, 1.0),
+                    (false, true) => (1.0, 0.0),
+                    (true, true) => continue,
+                };
                 let l = d.len();
                 // Coincident units separate along x, the lower index to the west.
                 let normal = if l > 1e-6 { d * (1.0 / l) } else { Vec2::new(1.0, 0.0) };
-                let push = normal * ((contact - l) / 2.0);
-                self.push[lo] = self.push[lo] - push;
-                self.push[hi] = self.push[hi] + push;
+                let push = normal * (contact - l);
+                self.push[lo] = self.push[lo] - push * share_lo;
+                self.push[hi] = self.push[hi] + push * share_hi;
             }
         }
         let terrain = self.scenario.terrain;
+        let mut pushed = false;
         for (u, &p) in self.units.iter_mut().zip(&self.push) {
             if p != Vec2::default() {
                 u.pos = slide(terrain, u.pos, u.pos + p);
+                pushed = true;
             }
         }
+        pushed
     }
 
     /// One unit's timers and attack (SMAClite `Unit.game_step` and `AttackUnitCommand.execute`).
@@ -413,6 +481,7 @@ mod tests {
     use super::*;
     use crate::combat::maps::{AttackPoint, MapId, Spawn};
     use crate::seeding::env_rng;
+    use rand::Rng;
 
     /// A 2m_vs_1z-shaped world with custom spawns.
     fn duel(allies: &'static [Vec2], enemy: UnitKind, enemies: &'static [Vec2]) -> World {
@@ -423,7 +492,7 @@ mod tests {
         s.n_enemies = enemies.len();
         s.enemy_spawn = Spawn::Points(enemies);
         s.attack = AttackPoint::Fixed(enemies[0]);
-        let mut w = World::new(s, 0, false);
+        let mut w = World::new(s, 0, false, CombatOptions::default());
         w.reset(&mut env_rng(0, 0));
         w
     }
@@ -515,11 +584,15 @@ mod tests {
         // Centres 12 apart; the zealot (reach 0.975) attack-moves onto the idle marine.
         static M: [Vec2; 1] = [Vec2::new(8.0, 16.0)];
         static Z: [Vec2; 1] = [Vec2::new(12.0, 16.0)];
-        let mut w = duel(&M, UnitKind::Zealot, &Z);
-        w.units[1].command = Command::AttackMove(Vec2::new(3.0, 16.0));
-        // Acquired at 4 ≤ scan 5 + 0.375; closes (4 − 0.975) at 3.15/16 per tick = 16 ticks.
-        let died = ticks_until_dead(&mut w, 0, 200);
-        assert_eq!(died, 16 + 1 + 2 * 14);
+        // Acquired at 4 ≤ scan 5 + 0.375; closes (4 − 0.975) at 3.15/16 per tick = 16 ticks
+        // when units push each other; ORCA slows the zealot down over the last few tenths.
+        for (collisions, walk) in [(Collisions::Push, 16), (Collisions::Orca, 18)] {
+            let mut w = duel(&M, UnitKind::Zealot, &Z);
+            w.collisions = collisions;
+            w.units[1].command = Command::AttackMove(Vec2::new(3.0, 16.0));
+            let died = ticks_until_dead(&mut w, 0, 200);
+            assert_eq!(died, walk + 1 + 2 * 14, "{collisions:?}");
+        }
     }
 
     #[test]
@@ -571,7 +644,8 @@ mod tests {
 
     #[test]
     fn moves_stay_on_pathable_ground_and_units_do_not_overlap() {
-        let mut w = World::new(MapId::EightMarines.scenario(), 0, true);
+        let push = CombatOptions { collisions: Collisions::Push, ..CombatOptions::default() };
+        let mut w = World::new(MapId::EightMarines.scenario(), 0, true, push);
         let mut rng = env_rng(5, 0);
         w.reset(&mut rng);
         for u in &mut w.units {
@@ -591,6 +665,89 @@ mod tests {
                 assert!(d > 0.375, "{i} {j}: {d}");
             }
         }
+    }
+
+    /// The deepest overlap of two live units in `w`, as a share of their contact distance.
+    fn deepest_overlap(w: &World) -> f32 {
+        let live: Vec<&Unit> = w.units.iter().filter(|u| u.alive()).collect();
+        let mut worst: f32 = 0.0;
+        for (k, a) in live.iter().enumerate() {
+            for b in &live[..k] {
+                let contact = a.stats().radius + b.stats().radius;
+                worst = worst.max(1.0 - a.pos.dist(b.pos) / contact);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn with_orca_no_tick_of_10k_random_steps_ends_in_overlap() {
+        // 8m with 10 decoys (standing obstacles), agents ordered at random every 8 ticks as
+        // random legal actions would: stop, a move by 2, or attacking an enemy within 6.
+        let mut w = World::new(MapId::EightMarines.scenario(), 10, true, CombatOptions::default());
+        let mut rng = env_rng(11, 0);
+        w.reset(&mut rng);
+        let (mut worst, mut steps_in_episode) = (0.0f32, 0);
+        for _ in 0..10_000 {
+            for i in 0..w.n_allies() {
+                let me = w.units[i];
+                let targets: Vec<u8> = (w.n_allies()..w.units.len())
+                    .filter(|&e| w.units[e].alive() && me.pos.dist(w.units[e].pos) <= 6.0)
+                    .map(|e| e as u8)
+                    .collect();
+                w.units[i].command = match rng.random_range(0..6) {
+                    0 => Command::Idle,
+                    k @ 1..=4 => Command::Move(me.pos + crate::combat::DIRECTIONS[k - 1] * 2.0),
+                    _ => targets
+                        .get(rng.random_range(0..targets.len().max(1)))
+                        .map_or(Command::Idle, |&t| Command::Attack(t)),
+                };
+            }
+            for _ in 0..8 {
+                w.tick(&mut rng);
+                let o = deepest_overlap(&w);
+                worst = worst.max(o);
+            }
+            steps_in_episode += 1;
+            if w.alive(Team::Ally) == 0 || w.alive(Team::Enemy) == 0 || steps_in_episode == 120 {
+                w.reset(&mut rng);
+                steps_in_episode = 0;
+            }
+        }
+        assert!(worst < 1e-3, "units overlapped by {:.2}% of their contact distance", 100.0 * worst);
+    }
+
+    #[test]
+    fn same_seed_same_trajectory() {
+        let run = || {
+            let mut w = World::new(MapId::EightMarines.scenario(), 4, true, CombatOptions::default());
+            let mut rng = env_rng(3, 0);
+            w.reset(&mut rng);
+            for i in 0..w.n_allies() {
+                w.units[i].command = Command::Move(Vec2::new(20.0, 16.0));
+            }
+            for _ in 0..400 {
+                w.tick(&mut rng);
+            }
+            w.units.iter().map(|u| (u.pos.x.to_bits(), u.pos.y.to_bits(), u.hp.to_bits())).collect::<Vec<_>>()
+        };
+        assert_eq!(run(), run());
+    }
+
+    #[test]
+    fn an_enemy_with_nobody_in_scan_range_walks_to_the_attack_point() {
+        static M: [Vec2; 1] = [Vec2::new(5.0, 12.0)];
+        static Z: [Vec2; 1] = [Vec2::new(16.0, 19.0)];
+        let mut w = duel(&M, UnitKind::Zealot, &Z);
+        let point = Vec2::new(16.0, 14.0);
+        w.units[1].command = Command::AttackMove(point);
+        let mut rng = env_rng(0, 0);
+        for _ in 0..40 {
+            w.tick(&mut rng);
+        }
+        // 5 map units at 3.15/s take 26 ticks; the marine (11 away) is never in scan range.
+        assert_eq!(w.units[1].target, None);
+        assert!(w.units[1].pos.dist(point) < 1e-4, "{:?}", w.units[1].pos);
     }
 
     #[test]

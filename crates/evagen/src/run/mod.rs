@@ -271,7 +271,7 @@ pub fn train(
     }
     std::fs::create_dir_all(dir.join("checkpoints")).map_err(Error::io("creating", &dir))?;
     let lock = lock(&dir)?;
-    let trainer = Trainer::new(config.clone(), registry_factory(&config.env))?;
+    let trainer = Trainer::new(config.clone(), registry_factory(&config))?;
     write_file(&dir.join("config.toml"), &config.to_toml())?;
     let dirty = git(&["status", "--porcelain"]).map(|s| !s.is_empty());
     write_json(
@@ -359,7 +359,7 @@ fn resume_at(
     let ckpt = checkpoint_at(dir, from)?;
     let later: Vec<PathBuf> =
         checkpoints(dir)?.into_iter().filter(|p| p.file_name() > ckpt.file_name()).collect();
-    let trainer = Trainer::load(&ckpt, &config, registry_factory(&config.env), &RESUME_KEYS)?;
+    let trainer = Trainer::load(&ckpt, &config, registry_factory(&config), &RESUME_KEYS)?;
     let done = trainer.env_steps();
     if config.steps <= done {
         let reason = if steps.is_some() {
@@ -443,7 +443,7 @@ fn load_for_eval(dir: &Path, opts: &EvalOptions) -> Result<(Trainer, usize), Err
     }
     let ckpt = checkpoint_at(dir, opts.checkpoint)?;
     let may_change: Vec<&str> = RESUME_KEYS.iter().chain(&EVAL_KEYS).copied().collect();
-    Ok((Trainer::load(&ckpt, &config, registry_factory(&config.env), &may_change)?, episodes))
+    Ok((Trainer::load(&ckpt, &config, registry_factory(&config), &may_change)?, episodes))
 }
 
 fn crossed(before: u64, after: u64, interval: u64) -> bool {
@@ -628,7 +628,7 @@ fn matmul_gflops() -> f64 {
 /// Times `iterations` training iterations of `config` (no run directory is written).
 pub fn bench(config: Config, iterations: usize) -> Result<BenchReport, Error> {
     config.validate()?;
-    let mut trainer = Trainer::new(config.clone(), registry_factory(&config.env))?;
+    let mut trainer = Trainer::new(config.clone(), registry_factory(&config))?;
     trainer.iterate()?;
     let start = Instant::now();
     let mut timing = Timing::default();

@@ -27,7 +27,7 @@ use crate::cmimc::Cmimc;
 use crate::components::CriticInput;
 use crate::config::Config;
 use crate::device::device;
-use crate::envs::{EnvError, EnvRng, EnvSpec, MultiAgentEnv, VecEnv, derive_seed, make_env};
+use crate::envs::{EnvError, EnvRng, EnvSpec, MultiAgentEnv, VecEnv, derive_seed, make_env_with};
 use crate::error::Error;
 use crate::eva::channel::Channel;
 use crate::eva::learner::EvaGen;
@@ -44,10 +44,10 @@ pub use stats::{EpisodeSummary, IterStats, LossStats, Timing};
 /// Builds one environment of a run.
 pub type EnvFactory = Arc<dyn Fn() -> Result<Box<dyn MultiAgentEnv>, EnvError> + Send + Sync>;
 
-/// A factory for the registry environment `name`.
-pub fn registry_factory(name: &str) -> EnvFactory {
-    let name = name.to_string();
-    Arc::new(move || make_env(&name))
+/// A factory for the registry environment of `config` (its `env` with its env options).
+pub fn registry_factory(config: &Config) -> EnvFactory {
+    let (name, options) = (config.env.clone(), config.env_options());
+    Arc::new(move || make_env_with(&name, &options))
 }
 
 const INIT_STREAM: u64 = 1;
