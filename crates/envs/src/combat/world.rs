@@ -29,6 +29,8 @@ use super::units::{
 use super::{Collisions, CombatOptions, EnemyAi, ai, stressors};
 use crate::seeding::EnvRng;
 
+/// Overlap (map units) that separation after ORCA leaves alone.
+const OVERLAP_SLACK: f32 = 1e-4;
 /// Most separation passes after ORCA's moves in one tick in which standing units hold.
 const HOLDING_PASSES: usize = 4;
 /// Most further passes, in which every unit gives way, for a jam the first ones leave.
@@ -316,7 +318,10 @@ impl World {
         self.plan();
         match self.collisions {
             Collisions::Orca => {
-                self.avoid();
+                if !self.avoid() {
+                    // Nobody moves: nothing can come to overlap.
+                    return self.fire(rng);
+                }
                 self.advance();
                 // Movers make room; if a jam leaves them none, standing units give way too.
                 let _ = (0..HOLDING_PASSES).all(|_| self.separate(true))
@@ -327,6 +332,11 @@ impl World {
                 self.separate(false);
             }
         }
+        self.fire(rng);
+    }
+
+    /// Timers and attacks of every fighting unit, in a fresh shuffled order.
+    fn fire(&mut self, rng: &mut EnvRng) {
         self.order.shuffle(rng);
         for k in 0..self.order.len() {
             self.update_and_fire(usize::from(self.order[k]), rng);
@@ -367,16 +377,23 @@ impl World {
         }
     }
 
-    /// Replaces the preferred velocities by ORCA's.
-    fn avoid(&mut self) {
+    /// Replaces the preferred velocities by ORCA's; returns whether any unit wants to move.
+    fn avoid(&mut self) -> bool {
         for ((b, u), &pref) in self.bodies.iter_mut().zip(&self.units).zip(&self.velocity) {
             b.pos = u.pos;
             b.pref = pref;
             b.solid = u.alive();
         }
+        if !self.bodies.iter().any(Body::moving) {
+            for b in &mut self.bodies {
+                b.vel = Vec2::default();
+            }
+            return false;
+        }
         let (a, e) = (self.scenario.ally.stats(), self.scenario.enemy.stats());
         let (max_radius, max_speed) = (a.radius.max(e.radius), a.speed.max(e.speed));
         self.orca.velocities(&self.bodies, TICK, max_radius, max_speed, &mut self.velocity);
+        true
     }
 
     /// Moves every live unit by its velocity, sliding along unpathable cells, and keeps the
@@ -384,7 +401,9 @@ impl World {
     fn advance(&mut self) {
         let terrain = self.scenario.terrain;
         for ((u, &v), b) in self.units.iter_mut().zip(&self.velocity).zip(&mut self.bodies) {
-            if u.alive() {
+            if v == Vec2::default() {
+                b.vel = v;
+            } else if u.alive() {
                 let to = slide(terrain, u.pos, u.pos + v * TICK);
                 b.vel = (to - u.pos) * (1.0 / TICK);
                 u.pos = to;
@@ -406,6 +425,8 @@ impl World {
         let units = &self.units;
         let bodies = &self.bodies;
         let held = |i: usize| hold_standing && bodies[i].pref == Vec2::default();
+        // After ORCA, rounding leaves pairs just pushed apart a hair inside contact: ignore that.
+        let slack = if hold_standing { OVERLAP_SLACK } else { 0.0 };
         let by_x = &mut self.by_x;
         sort_nearly_sorted(by_x, |i| units[usize::from(i)].pos.x);
         self.push.fill(Vec2::default());
@@ -422,7 +443,8 @@ impl World {
                 let (lo, hi) = (i.min(j), i.max(j));
                 let d = units[hi].pos - units[lo].pos;
                 let contact = units[lo].stats().radius + units[hi].stats().radius;
-                if !units[j].alive() || d.len_sq() >= contact * contact {
+                let tolerated = contact - slack;
+                if !units[j].alive() || d.len_sq() >= tolerated * tolerated {
                     continue;
                 }
                 let (share_lo, share_hi) = match (held(lo), held(hi)) {
