@@ -34,7 +34,7 @@ const OVERLAP_SLACK: f32 = 1e-4;
 /// Most separation passes after ORCA's moves in one tick in which standing units hold.
 const HOLDING_PASSES: usize = 4;
 /// Most further passes, in which every unit gives way, for a jam the first ones leave.
-const JAM_PASSES: usize = 16;
+const JAM_PASSES: usize = 64;
 
 /// Which side a unit is on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
