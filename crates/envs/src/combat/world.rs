@@ -29,6 +29,17 @@ use super::units::{
 use super::{Collisions, CombatOptions, EnemyAi, ai, stressors};
 use crate::seeding::EnvRng;
 
+/// How [`World::separate`] parts overlapping units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Separation {
+    /// Every unit takes half, pushes summed from the same positions ([`Collisions::Push`]).
+    Push,
+    /// After ORCA: a unit that stands holds; pairs are moved at once.
+    Hold,
+    /// After ORCA, in a jam: every unit gives way; pairs are moved at once.
+    Jam,
+}
+
 /// Overlap (map units) that separation after ORCA leaves alone.
 const OVERLAP_SLACK: f32 = 1e-4;
 /// Most separation passes after ORCA's moves in one tick in which standing units hold.
@@ -324,12 +335,12 @@ impl World {
                 }
                 self.advance();
                 // Movers make room; if a jam leaves them none, standing units give way too.
-                let _ = (0..HOLDING_PASSES).all(|_| self.separate(true))
-                    && (0..JAM_PASSES).all(|_| self.separate(false));
+                let _ = (0..HOLDING_PASSES).all(|_| self.separate(Separation::Hold))
+                    && (0..JAM_PASSES).all(|_| self.separate(Separation::Jam));
             }
             Collisions::Push => {
                 self.advance();
-                self.separate(false);
+                self.separate(Separation::Push);
             }
         }
         self.fire(rng);
@@ -411,25 +422,25 @@ impl World {
         }
     }
 
-    /// Pushes every overlapping pair of live units apart: by half the overlap each, or, with
-    /// `hold_standing`, all of it onto the unit that moves this tick if the other stands (two
-    /// standing units stay). After ORCA this removes what its least-violation fallback leaves
-    /// in a jam (a tick repeats it, as a push can close another gap).
-    /// Returns whether it moved anything.
+    /// Pushes every overlapping pair of live units apart; returns whether it moved anything.
     ///
-    /// As in SMAX (`smax_env.py::_push_units_away`), all pushes are computed from the same
-    /// positions and summed, so the result does not depend on the order of the pairs. Pairs
-    /// are found by sweep and prune: units are kept sorted by x and only pairs closer in x than
-    /// the largest contact distance are tested.
-    fn separate(&mut self, hold_standing: bool) -> bool {
-        let units = &self.units;
-        let bodies = &self.bodies;
-        let held = |i: usize| hold_standing && bodies[i].pref == Vec2::default();
+    /// [`Separation::Push`] is SMAX's rule (`smax_env.py::_push_units_away`): half the overlap
+    /// each, all pushes computed from the same positions and summed, so the result does not
+    /// depend on the order of the pairs. After ORCA, [`Separation::Hold`] puts all of it on the
+    /// unit that moves this tick if the other stands (two standing units stay), and
+    /// [`Separation::Jam`] splits it whatever the units do; both move the pair at once, which
+    /// settles a jam in fewer passes (a tick repeats them, as a push can close another gap).
+    /// Pairs are found by sweep and prune: units are kept sorted by x and only pairs closer in
+    /// x than the largest contact distance are tested.
+    fn separate(&mut self, rule: Separation) -> bool {
+        let (units, bodies, by_x, push) = (&mut self.units, &self.bodies, &mut self.by_x, &mut self.push);
+        let held = |i: usize| rule == Separation::Hold && bodies[i].pref == Vec2::default();
         // After ORCA, rounding leaves pairs just pushed apart a hair inside contact: ignore that.
-        let slack = if hold_standing { OVERLAP_SLACK } else { 0.0 };
-        let by_x = &mut self.by_x;
+        let slack = if rule == Separation::Push { 0.0 } else { OVERLAP_SLACK };
+        let terrain = self.scenario.terrain;
         sort_nearly_sorted(by_x, |i| units[usize::from(i)].pos.x);
-        self.push.fill(Vec2::default());
+        push.fill(Vec2::default());
+        let mut pushed = false;
         for (a, &i) in by_x.iter().enumerate() {
             let i = usize::from(i);
             if !units[i].alive() {
@@ -456,14 +467,19 @@ impl World {
                 let l = d.len();
                 // Coincident units separate along x, the lower index to the west.
                 let normal = if l > 1e-6 { d * (1.0 / l) } else { Vec2::new(1.0, 0.0) };
-                let push = normal * (contact - l);
-                self.push[lo] = self.push[lo] - push * share_lo;
-                self.push[hi] = self.push[hi] + push * share_hi;
+                let (to_lo, to_hi) =
+                    (normal * (-(contact - l) * share_lo), normal * ((contact - l) * share_hi));
+                if rule == Separation::Push {
+                    push[lo] = push[lo] + to_lo;
+                    push[hi] = push[hi] + to_hi;
+                } else {
+                    units[lo].pos = slide(terrain, units[lo].pos, units[lo].pos + to_lo);
+                    units[hi].pos = slide(terrain, units[hi].pos, units[hi].pos + to_hi);
+                    pushed = true;
+                }
             }
         }
-        let terrain = self.scenario.terrain;
-        let mut pushed = false;
-        for (u, &p) in self.units.iter_mut().zip(&self.push) {
+        for (u, &p) in units.iter_mut().zip(push.iter()) {
             if p != Vec2::default() {
                 u.pos = slide(terrain, u.pos, u.pos + p);
                 pushed = true;
