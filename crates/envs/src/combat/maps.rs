@@ -27,6 +27,15 @@ pub enum Terrain {
 }
 
 impl Terrain {
+    /// The point reached moving from `from` towards `to`, sliding along unpathable cells:
+    /// `to` if pathable, else the move along x only or along y only, else `from`.
+    pub fn slide(self, from: Vec2, to: Vec2) -> Vec2 {
+        [to, Vec2::new(to.x, from.y), Vec2::new(from.x, to.y)]
+            .into_iter()
+            .find(|&p| self.pathable(p))
+            .unwrap_or(from)
+    }
+
     /// Whether the unit cell containing `p` is pathable (SMAC `pathing_grid[int(x), int(y)]`).
     pub fn pathable(self, p: Vec2) -> bool {
         if !(p.x >= 0.0 && p.y >= 0.0 && p.x < MAP_SIZE && p.y < MAP_SIZE) {

@@ -28,6 +28,7 @@ mod maps;
 mod orca;
 mod render;
 mod scripted;
+mod separation;
 mod stressors;
 mod units;
 mod world;

@@ -6,8 +6,8 @@
 //!    target is within weapon reach (`unit_command.py`);
 //! 3. with [`Collisions::Orca`] (SMAClite's), ORCA turns the preferred velocities into ones that
 //!    keep units apart ([`super::orca`]) and units move; with [`Collisions::Push`] (SMAX's
-//!    simple rule), units move and overlapping ones are then pushed apart. Either way a move
-//!    slides along unpathable cells;
+//!    simple rule), units move. Either way a move slides along unpathable cells, and
+//!    overlapping units are then pushed apart ([`super::separation`]);
 //! 4. in a freshly shuffled order (SMAClite shuffles too), every fighting unit counts its
 //!    weapon and shield timers down and fires if its target is in reach and its weapon is ready;
 //!    the weapon's cooldown then restarts with SMAX's random jitter (optional; SMAX bases it on
@@ -19,33 +19,16 @@
 use rand::Rng;
 use rand::seq::SliceRandom;
 
-use super::geom::{Vec2, sort_nearly_sorted};
-use super::maps::{Scenario, Terrain};
+use super::geom::Vec2;
+use super::maps::Scenario;
 use super::orca::{Body, Orca};
+use super::separation::{Rule, Separation};
 use super::units::{
     MAX_JITTER_TICKS, MIN_ARMORED_DAMAGE, MIN_JITTER_TICKS, SHIELD_DELAY_TICKS, SHIELD_REGEN_PER_TICK, TICK,
     UnitKind, UnitStats,
 };
 use super::{Collisions, CombatOptions, EnemyAi, ai, stressors};
 use crate::seeding::EnvRng;
-
-/// How [`World::separate`] parts overlapping units.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Separation {
-    /// Every unit takes half, pushes summed from the same positions ([`Collisions::Push`]).
-    Push,
-    /// After ORCA: a unit that stands holds; pairs are moved at once.
-    Hold,
-    /// After ORCA, in a jam: every unit gives way; pairs are moved at once.
-    Jam,
-}
-
-/// Overlap (map units) that separation after ORCA leaves alone.
-const OVERLAP_SLACK: f32 = 1e-4;
-/// Most separation passes after ORCA's moves in one tick in which standing units hold.
-const HOLDING_PASSES: usize = 4;
-/// Most further passes, in which every unit gives way, for a jam the first ones leave.
-const JAM_PASSES: usize = 64;
 
 /// Which side a unit is on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -180,14 +163,6 @@ fn towards(from: Vec2, to: Vec2, speed: f32) -> Vec2 {
     if l <= speed * TICK { d * (1.0 / TICK) } else { d * (speed / l) }
 }
 
-/// The point reached moving from `from` towards `to`, sliding along unpathable cells.
-fn slide(terrain: Terrain, from: Vec2, to: Vec2) -> Vec2 {
-    [to, Vec2::new(to.x, from.y), Vec2::new(from.x, to.y)]
-        .into_iter()
-        .find(|&p| terrain.pathable(p))
-        .unwrap_or(from)
-}
-
 /// Every unit of one scenario: allies, then real enemies, then decoys.
 #[derive(Debug, Clone)]
 pub(super) struct World {
@@ -205,12 +180,8 @@ pub(super) struct World {
     order: Vec<u8>,
     /// Per-unit velocity of the current tick.
     velocity: Vec<Vec2>,
-    /// Unit indices sorted by x for [`World::separate`].
-    by_x: Vec<u8>,
-    /// Per-unit push of the current tick's separation.
-    push: Vec<Vec2>,
-    /// Largest centre distance at which two units touch.
-    max_contact: f32,
+    /// Separation of overlapping units.
+    separation: Separation,
     /// Whether weapon cooldowns get SMAX's random jitter.
     jitter: bool,
     /// Collision model and enemy targeting.
@@ -254,9 +225,10 @@ impl World {
             spawn,
             order: (0..(na + ne) as u8).collect(),
             velocity: vec![Vec2::default(); n],
-            by_x: (0..n as u8).collect(),
-            push: vec![Vec2::default(); n],
-            max_contact: 2.0 * scenario.ally.stats().radius.max(scenario.enemy.stats().radius),
+            separation: Separation::new(
+                n,
+                2.0 * scenario.ally.stats().radius.max(scenario.enemy.stats().radius),
+            ),
             jitter,
             collisions: options.collisions,
             enemy_ai: options.enemy_ai,
@@ -278,9 +250,7 @@ impl World {
         for (k, o) in self.order.iter_mut().enumerate() {
             *o = k as u8;
         }
-        for (k, o) in self.by_x.iter_mut().enumerate() {
-            *o = k as u8;
-        }
+        self.separation.reset();
         self.orca.reset();
         let terrain = self.scenario.terrain;
         for i in 0..self.units.len() {
@@ -334,13 +304,11 @@ impl World {
                     return self.fire(rng);
                 }
                 self.advance();
-                // Movers make room; if a jam leaves them none, standing units give way too.
-                let _ = (0..HOLDING_PASSES).all(|_| self.separate(Separation::Hold))
-                    && (0..JAM_PASSES).all(|_| self.separate(Separation::Jam));
+                self.separation.after_orca(&mut self.units, &self.bodies, self.scenario.terrain);
             }
             Collisions::Push => {
                 self.advance();
-                self.separate(Separation::Push);
+                self.separation.pass(&mut self.units, &self.bodies, self.scenario.terrain, Rule::Push);
             }
         }
         self.fire(rng);
@@ -415,77 +383,11 @@ impl World {
             if v == Vec2::default() {
                 b.vel = v;
             } else if u.alive() {
-                let to = slide(terrain, u.pos, u.pos + v * TICK);
+                let to = terrain.slide(u.pos, u.pos + v * TICK);
                 b.vel = (to - u.pos) * (1.0 / TICK);
                 u.pos = to;
             }
         }
-    }
-
-    /// Pushes every overlapping pair of live units apart; returns whether it moved anything.
-    ///
-    /// [`Separation::Push`] is SMAX's rule (`smax_env.py::_push_units_away`): half the overlap
-    /// each, all pushes computed from the same positions and summed, so the result does not
-    /// depend on the order of the pairs. After ORCA, [`Separation::Hold`] puts all of it on the
-    /// unit that moves this tick if the other stands (two standing units stay), and
-    /// [`Separation::Jam`] splits it whatever the units do; both move the pair at once, which
-    /// settles a jam in fewer passes (a tick repeats them, as a push can close another gap).
-    /// Pairs are found by sweep and prune: units are kept sorted by x and only pairs closer in
-    /// x than the largest contact distance are tested.
-    fn separate(&mut self, rule: Separation) -> bool {
-        let (units, bodies, by_x, push) = (&mut self.units, &self.bodies, &mut self.by_x, &mut self.push);
-        let held = |i: usize| rule == Separation::Hold && bodies[i].pref == Vec2::default();
-        // After ORCA, rounding leaves pairs just pushed apart a hair inside contact: ignore that.
-        let slack = if rule == Separation::Push { 0.0 } else { OVERLAP_SLACK };
-        let terrain = self.scenario.terrain;
-        sort_nearly_sorted(by_x, |i| units[usize::from(i)].pos.x);
-        push.fill(Vec2::default());
-        let mut pushed = false;
-        for (a, &i) in by_x.iter().enumerate() {
-            let i = usize::from(i);
-            if !units[i].alive() {
-                continue;
-            }
-            for &j in &by_x[a + 1..] {
-                let j = usize::from(j);
-                if units[j].pos.x - units[i].pos.x >= self.max_contact {
-                    break;
-                }
-                let (lo, hi) = (i.min(j), i.max(j));
-                let d = units[hi].pos - units[lo].pos;
-                let contact = units[lo].stats().radius + units[hi].stats().radius;
-                let tolerated = contact - slack;
-                if !units[j].alive() || d.len_sq() >= tolerated * tolerated {
-                    continue;
-                }
-                let (share_lo, share_hi) = match (held(lo), held(hi)) {
-                    (false, false) => (0.5, 0.5),
-                    (true, false) => (0.0, 1.0),
-                    (false, true) => (1.0, 0.0),
-                    (true, true) => continue,
-                };
-                let l = d.len();
-                // Coincident units separate along x, the lower index to the west.
-                let normal = if l > 1e-6 { d * (1.0 / l) } else { Vec2::new(1.0, 0.0) };
-                let (to_lo, to_hi) =
-                    (normal * (-(contact - l) * share_lo), normal * ((contact - l) * share_hi));
-                if rule == Separation::Push {
-                    push[lo] = push[lo] + to_lo;
-                    push[hi] = push[hi] + to_hi;
-                } else {
-                    units[lo].pos = slide(terrain, units[lo].pos, units[lo].pos + to_lo);
-                    units[hi].pos = slide(terrain, units[hi].pos, units[hi].pos + to_hi);
-                    pushed = true;
-                }
-            }
-        }
-        for (u, &p) in units.iter_mut().zip(push.iter()) {
-            if p != Vec2::default() {
-                u.pos = slide(terrain, u.pos, u.pos + p);
-                pushed = true;
-            }
-        }
-        pushed
     }
 
     /// One unit's timers and attack (SMAClite `Unit.game_step` and `AttackUnitCommand.execute`).
