@@ -19,7 +19,7 @@
 //!
 //! Ties go to the lower agent index under both rules.
 
-use super::world::{Command, Unit};
+use super::units::{Command, Unit};
 
 /// Ticks an enemy commits to a target before it turns on another attacker (1 s).
 pub const RETARGET_TICKS: u16 = 16;
@@ -93,8 +93,8 @@ pub(super) fn retarget(units: &mut [Unit], n_allies: usize) {
 mod tests {
     use super::*;
     use crate::combat::geom::Vec2;
+    use crate::combat::units::Team;
     use crate::combat::units::UnitKind;
-    use crate::combat::world::Team;
 
     fn units(allies: &[(f32, f32)], zealot: (f32, f32)) -> Vec<Unit> {
         let mut v: Vec<Unit> =

@@ -20,7 +20,8 @@ use std::ops::Range;
 use super::geom::Vec2;
 use super::maps::MAP_SIZE;
 use super::stressors::Perception;
-use super::world::{Team, Unit, World};
+use super::units::{Team, Unit};
+use super::world::World;
 use crate::seeding::EnvRng;
 
 /// Observation range (SMAC `unit_sight_range` = 9, SMAClite `AGENT_SIGHT_RANGE`).

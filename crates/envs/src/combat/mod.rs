@@ -41,8 +41,8 @@ pub use geom::Vec2;
 pub use maps::{AttackPoint, MAP_SIZE, MapId, Scenario, Spawn, Terrain};
 pub use scripted::Script;
 pub use stressors::Perception;
+pub use units::{Command, Team, Unit};
 pub use units::{STEP_MUL, TICK, TICKS_PER_SECOND, UnitKind, UnitStats};
-pub use world::{Command, Team, Unit};
 
 use crate::env::EnvError;
 use crate::env::MultiAgentEnv;

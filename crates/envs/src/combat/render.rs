@@ -6,7 +6,7 @@ use image::{Rgb, RgbImage};
 use super::env::CombatEnv;
 use super::geom::Vec2;
 use super::maps::MAP_SIZE;
-use super::world::Team;
+use super::units::Team;
 use crate::render::{draw_line, fill_circle, fill_rect};
 
 /// Pixels per map unit: a marine (radius 0.375) is a disc 15 px across, a 640 px frame.

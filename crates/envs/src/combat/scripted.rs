@@ -6,7 +6,7 @@ use super::encode::{ATTACK_0, DIRECTIONS, MOVE_NORTH, NOOP, SIGHT_RANGE, STOP};
 use super::env::CombatEnv;
 use super::geom::Vec2;
 use super::units::{STEP_MUL, TICK};
-use super::world::{Team, Unit};
+use super::units::{Team, Unit};
 
 /// Which scripted policy [`crate::MultiAgentEnv::scripted_actions`] runs (`combat.script`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]

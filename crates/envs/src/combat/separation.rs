@@ -13,7 +13,7 @@
 use super::geom::{Vec2, sort_nearly_sorted};
 use super::maps::Terrain;
 use super::orca::Body;
-use super::world::Unit;
+use super::units::Unit;
 
 /// Overlap (map units) that separation after ORCA leaves alone: rounding leaves pairs just
 /// pushed apart a hair inside contact.

@@ -23,7 +23,7 @@ use rand_distr::{Distribution, Normal};
 
 use super::geom::Vec2;
 use super::maps::{MAP_SIZE, Terrain};
-use super::world::Unit;
+use super::units::Unit;
 use crate::seeding::EnvRng;
 
 /// The per-observation stressors: occlusion and noise.

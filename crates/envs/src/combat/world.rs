@@ -23,138 +23,10 @@ use super::geom::Vec2;
 use super::maps::Scenario;
 use super::orca::{Body, Orca};
 use super::separation::{Rule, Separation};
-use super::units::{
-    MAX_JITTER_TICKS, MIN_ARMORED_DAMAGE, MIN_JITTER_TICKS, SHIELD_DELAY_TICKS, SHIELD_REGEN_PER_TICK, TICK,
-    UnitKind, UnitStats,
-};
+use super::units::{Command, Team, Unit};
+use super::units::{MAX_JITTER_TICKS, MIN_JITTER_TICKS, SHIELD_REGEN_PER_TICK, TICK};
 use super::{Collisions, CombatOptions, EnemyAi, ai, stressors};
 use crate::seeding::EnvRng;
-
-/// Which side a unit is on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Team {
-    /// One of the agents.
-    Ally,
-    /// A real enemy: it fights and counts for victory.
-    Enemy,
-    /// A decoy: on the enemy side, looks like an enemy, never fights, never counts for victory.
-    Decoy,
-}
-
-impl Team {
-    /// Index into per-team arrays.
-    pub const fn index(self) -> usize {
-        self as usize
-    }
-}
-
-/// What a unit is doing.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Command {
-    /// Stand still (SMAC stop; also dead units and decoys).
-    Idle,
-    /// Walk to a point, then stand.
-    Move(Vec2),
-    /// Attack the unit with this index: approach until in reach, then fire whenever ready.
-    Attack(u8),
-    /// SMAC's scripted enemy: walk to the point, engaging the closest ally it meets and
-    /// sticking to the one it is fighting.
-    AttackMove(Vec2),
-}
-
-/// One unit on the map.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Unit {
-    /// Unit type.
-    pub kind: UnitKind,
-    /// Side.
-    pub team: Team,
-    /// Centre position.
-    pub pos: Vec2,
-    /// Health (0 once dead).
-    pub hp: f32,
-    /// Shield.
-    pub shield: f32,
-    /// Ticks until the weapon is ready (0 = ready).
-    pub cooldown: u16,
-    /// Ticks until the shield starts regenerating.
-    pub shield_delay: u16,
-    /// Current order.
-    pub command: Command,
-    /// The target an attack-moving enemy is engaging.
-    pub target: Option<u8>,
-    /// Ticks since `target` was chosen (saturating).
-    pub engaged_ticks: u16,
-    /// The unit that hit this one during the last tick, if any.
-    pub hit_by: Option<u8>,
-    /// The unit this one last fired at during the last step (for rendering).
-    pub fired_at: Option<u8>,
-    /// Whether the attack target was within reach when this tick was planned.
-    in_reach: bool,
-}
-
-impl Unit {
-    /// A unit of `kind` at full health, standing at `pos`.
-    pub fn new(kind: UnitKind, team: Team, pos: Vec2) -> Self {
-        let s = kind.stats();
-        Unit {
-            kind,
-            team,
-            pos,
-            hp: s.hp,
-            shield: s.shield,
-            cooldown: 0,
-            shield_delay: 0,
-            command: Command::Idle,
-            target: None,
-            engaged_ticks: 0,
-            hit_by: None,
-            fired_at: None,
-            in_reach: false,
-        }
-    }
-
-    /// Its type's statistics.
-    pub fn stats(&self) -> &'static UnitStats {
-        self.kind.stats()
-    }
-
-    /// Whether it is alive.
-    pub fn alive(&self) -> bool {
-        self.hp > 0.0
-    }
-
-    /// Health plus shield.
-    pub fn health(&self) -> f32 {
-        self.hp + self.shield
-    }
-
-    /// The unit it wants to hit: its attack order's target or its attack-move target.
-    pub fn attack_target(&self) -> Option<u8> {
-        match self.command {
-            Command::Attack(t) => Some(t),
-            Command::AttackMove(_) => self.target,
-            Command::Idle | Command::Move(_) => None,
-        }
-    }
-
-    /// Applies one hit of `damage`; returns the health and shield it removed.
-    pub fn take_hit(&mut self, damage: f32) -> f32 {
-        if !self.alive() {
-            return 0.0;
-        }
-        let s = self.stats();
-        if s.shield > 0.0 {
-            self.shield_delay = SHIELD_DELAY_TICKS;
-        }
-        let absorbed = damage.min(self.shield);
-        self.shield -= absorbed;
-        let rest = damage - absorbed;
-        let to_hp = if rest > 0.0 { (rest - s.armor).max(MIN_ARMORED_DAMAGE).min(self.hp) } else { 0.0 };
-        self.hp -= to_hp;
-        absorbed + to_hp
-    }
-}
 
 /// Velocity that takes a unit at `from` towards `to` at `speed`, arriving exactly.
 fn towards(from: Vec2, to: Vec2, speed: f32) -> Vec2 {
@@ -419,6 +291,7 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::combat::units::{SHIELD_DELAY_TICKS, UnitKind};
     use crate::combat::maps::{AttackPoint, MapId, Spawn};
     use crate::seeding::env_rng;
     use rand::Rng;
