@@ -291,8 +291,8 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::combat::units::{SHIELD_DELAY_TICKS, UnitKind};
     use crate::combat::maps::{AttackPoint, MapId, Spawn};
+    use crate::combat::units::{SHIELD_DELAY_TICKS, UnitKind};
     use crate::seeding::env_rng;
     use rand::Rng;
 
