@@ -168,7 +168,9 @@ fn run_index(args: &RunArgs, index: usize) -> Result<std::process::ExitCode> {
     })
 }
 
-/// Every run that is not completed, `workers` child processes at a time, in index order.
+/// Every run that is not completed, `workers` child processes at a time, in index order. A run
+/// that ends interrupted (Ctrl-C: exit status 130, its checkpoint written) stops the pool from
+/// starting more; the others finish, and the next `sweep run` resumes.
 fn pool(args: &RunArgs, workers: usize) -> Result<()> {
     anyhow::ensure!(workers >= 1, "--workers must be at least 1");
     let sweep = read(&args.file)?;
@@ -179,8 +181,9 @@ fn pool(args: &RunArgs, workers: usize) -> Result<()> {
     let mut queue = todo.iter();
     let mut running: Vec<(usize, std::process::Child)> = Vec::new();
     let mut failed = Vec::new();
+    let mut interrupted = false;
     loop {
-        while running.len() < workers {
+        while !interrupted && running.len() < workers {
             let Some(p) = queue.next() else { break };
             let child = Command::new(&exe)
                 .args(["sweep", "run"])
@@ -207,7 +210,9 @@ fn pool(args: &RunArgs, workers: usize) -> Result<()> {
                 Some(status) => {
                     let (index, _) = running.swap_remove(k);
                     eprintln!("run {index} ended: {status}");
-                    if !status.success() {
+                    if status.code() == Some(130) {
+                        interrupted = true;
+                    } else if !status.success() {
                         failed.push(index);
                     }
                 }
@@ -218,6 +223,12 @@ fn pool(args: &RunArgs, workers: usize) -> Result<()> {
     if !failed.is_empty() {
         failed.sort_unstable();
         bail!("runs {failed:?} failed; `evagen sweep run {} --index I` reruns one", args.file.display());
+    }
+    if interrupted {
+        bail!(
+            "interrupted; `evagen sweep run {} --workers {workers}` resumes the sweep",
+            args.file.display()
+        );
     }
     Ok(())
 }
