@@ -247,10 +247,6 @@ impl Orca {
     ) {
         let n = bodies.len();
         assert_eq!(self.by_x.len(), n, "ORCA buffers are for {} bodies", self.by_x.len());
-        if !bodies.iter().any(Body::moving) {
-            out.fill(Vec2::default());
-            return;
-        }
         sort_nearly_sorted(&mut self.by_x, |i| bodies[usize::from(i)].pos.x);
         for k in 0..n {
             let i = usize::from(self.by_x[k]);
