@@ -6,11 +6,14 @@ Usage:
                                             meta.json, summary.json, train.csv gzipped) to DEST
   scripts/archive_runs.py --readme DIR DOC  rewrite the README of every archived run under DIR
   scripts/archive_runs.py --readme-all      rewrite every README this script wrote under
-                                            results/raw, each keeping the results file it names
+                                            results/raw, each keeping the results file it names,
+                                            and add provenance to every older summary there
 
 The README names the command that wrote the files as anyone can rerun it: the release binary of
 the run's build commit (`meta.json` `build_commit`) at `target/release/evagen`, and every resume.
-DOC is the results file that summarises the runs.
+DOC is the results file that summarises the runs. Summaries written before the runner recorded
+their provenance get `command`, `build_commit` (of the process that finished the run, from
+`meta.json`) and `budget_env_steps` (from `config.toml`) added, as the runner now writes them.
 """
 import gzip
 import json
@@ -36,8 +39,29 @@ def retarget(command, root):
     return command
 
 
+def backfill_summary(run, meta):
+    """Adds the runner's provenance fields to an older `summary.json` (its other fields kept)."""
+    path = os.path.join(run, "summary.json")
+    summary = json.load(open(path))
+    if "command" in summary:
+        return
+    last = (meta.get("resumes") or [meta])[-1]
+    steps = re.search(r"^steps\s*=\s*(\d+)", open(os.path.join(run, "config.toml")).read(), re.M)
+    fields = {
+        "budget_env_steps": int(steps.group(1)),
+        "command": last["command"],
+        "build_commit": last.get("build_commit", meta["build_commit"]),
+    }
+    keys = list(summary)
+    at = keys.index("seed") + 1
+    summary = {k: summary[k] for k in keys[:at]} | fields | {k: summary[k] for k in keys[at:]}
+    with open(path, "w") as f:
+        json.dump(summary, f, indent=2)
+
+
 def readme(run, rel, doc):
     meta = json.load(open(os.path.join(run, "meta.json")))
+    backfill_summary(run, meta)
     commit = meta["build_commit"][:7]
     root = os.path.normpath(os.path.join(run, *[".."] * 4))  # <root>/<task>/<preset>/<label>/seed<k>
     files = [f for f in FILES + ["train.csv.gz"] if os.path.exists(os.path.join(run, f))]
@@ -82,6 +106,7 @@ def runs(root):
 def main(argv):
     if argv == ["--readme-all"]:
         for run in runs("results/raw"):
+            backfill_summary(run, json.load(open(os.path.join(run, "meta.json"))))
             old = open(os.path.join(run, "README.md")).read() if os.path.exists(os.path.join(run, "README.md")) else ""
             named = re.search(r"Summarised in `([^`]+)`", old)
             if named:  # a README this script wrote (hand-written ones are left as they are)

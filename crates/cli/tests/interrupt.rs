@@ -42,5 +42,6 @@ fn sigint_checkpoints_exits_130_and_the_run_resumes() {
     assert_eq!(resumed.code(), Some(0));
     let summary = std::fs::read_to_string(dir.join("summary.json")).expect("a summary");
     assert!(summary.contains("\"status\": \"completed\""), "{summary}");
+    assert!(summary.contains("--resume"), "the summary names the resume that finished the run: {summary}");
     std::fs::remove_dir_all(&out).unwrap();
 }

@@ -81,6 +81,8 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     let summary: serde_json::Value = serde_json::from_str(&read(&ra.dir.join("summary.json"))).unwrap();
     assert_eq!(summary["status"], "completed");
     assert_eq!(summary["env_steps"], 600);
+    assert_eq!(summary["budget_env_steps"], 600);
+    assert_eq!((&summary["command"], &summary["build_commit"]), (&meta["command"], &meta["build_commit"]));
 
     // A different seed trains differently.
     let c = scratch("c");

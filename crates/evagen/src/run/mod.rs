@@ -87,6 +87,13 @@ pub struct Summary {
     pub algo: String,
     /// Run seed.
     pub seed: u64,
+    /// The step budget (`steps` of the config).
+    pub budget_env_steps: u64,
+    /// The command line of the process that wrote this summary (the run's first command, or the
+    /// resume that finished it; `meta.json` lists them all).
+    pub command: String,
+    /// The commit the binary that wrote it was built from, if the build could read it.
+    pub build_commit: Option<&'static str>,
     /// How the run ended.
     pub status: Status,
     /// Env steps done.
@@ -541,6 +548,9 @@ fn drive(
         env: config.env.clone(),
         algo: config.label(),
         seed: config.seed,
+        budget_env_steps: config.steps,
+        command: opts.command.clone(),
+        build_commit: build_commit(),
         status,
         env_steps: trainer.env_steps(),
         iterations: trainer.iteration(),
