@@ -39,22 +39,45 @@ def retarget(command, root):
     return command
 
 
+COMBAT_MAPS = ("2m_vs_1z/", "3m/", "8m/")
+DEFAULT_RULES = {"collisions": "orca", "enemy_ai": "auto"}
+
+
+def env_options(summary, config):
+    """What the runner writes as `env_options` for this run: the combat rules of `config.toml` that
+    are not the defaults (`collisions=push, enemy_ai=retarget`), or None."""
+    if not summary["env"].startswith(COMBAT_MAPS):
+        return None
+    table = re.search(r"^\[combat\]\n((?:\w+ = .*\n?)*)", config, re.M)
+    rules = dict(re.findall(r'^(\w+) = "(\w+)"', table.group(1), re.M)) if table else {}
+    parts = [f"{k}={rules[k]}" for k in DEFAULT_RULES if rules.get(k, DEFAULT_RULES[k]) != DEFAULT_RULES[k]]
+    return ", ".join(parts) or None
+
+
 def backfill_summary(run, meta):
     """Adds the runner's provenance fields to an older `summary.json` (its other fields kept)."""
     path = os.path.join(run, "summary.json")
     summary = json.load(open(path))
-    if "command" in summary:
+    if "command" in summary and "env_options" in summary:
         return
+    config = open(os.path.join(run, "config.toml")).read()
     last = (meta.get("resumes") or [meta])[-1]
-    steps = re.search(r"^steps\s*=\s*(\d+)", open(os.path.join(run, "config.toml")).read(), re.M)
-    fields = {
-        "budget_env_steps": int(steps.group(1)),
-        "command": last["command"],
-        "build_commit": last.get("build_commit", meta["build_commit"]),
+    steps = re.search(r"^steps\s*=\s*(\d+)", config, re.M)
+    added = {  # each after the field the runner writes it after; a field already there is kept
+        "env": {"env_options": env_options(summary, config)},
+        "seed": {
+            "budget_env_steps": int(steps.group(1)),
+            "command": last["command"],
+            "build_commit": last.get("build_commit", meta["build_commit"]),
+        },
     }
-    keys = list(summary)
-    at = keys.index("seed") + 1
-    summary = {k: summary[k] for k in keys[:at]} | fields | {k: summary[k] for k in keys[at:]}
+    new = [k for fields in added.values() for k in fields]
+    out = {}
+    for k, v in summary.items():
+        if k not in new:
+            out[k] = v
+            out |= {n: summary.get(n, d) for n, d in added.get(k, {}).items()}
+    summary = out
     with open(path, "w") as f:
         json.dump(summary, f, indent=2)
 

@@ -166,8 +166,17 @@ fn field<'a>(s: &'a serde_json::Value, dir: &Path, k: &str) -> anyhow::Result<&'
 /// A run's env and algorithm label, from its summary.
 pub(crate) fn read_label(dir: &Path) -> anyhow::Result<(String, String)> {
     let s = summary(dir)?;
-    let text = |k: &str| field(&s, dir, k).map(|v| v.as_str().unwrap_or_default().to_string());
-    Ok((text("env")?, text("algo")?))
+    Ok((env_label(&s, dir)?, field(&s, dir, "algo")?.as_str().unwrap_or_default().to_string()))
+}
+
+/// A summary's env, with the options it ran under where they are not the defaults (e.g.
+/// `3m/CBC (collisions=push)`), so runs of different rules are never grouped together.
+fn env_label(s: &serde_json::Value, dir: &Path) -> anyhow::Result<String> {
+    let env = field(s, dir, "env")?.as_str().unwrap_or_default();
+    Ok(match s.get("env_options").and_then(serde_json::Value::as_str) {
+        Some(options) => format!("{env} ({options})"),
+        None => env.to_string(),
+    })
 }
 
 fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
@@ -178,7 +187,7 @@ fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
     let (final_sr, final_return) =
         curve.last().map_or((0.0, 0.0), |p| (f64::from(p.success_rate), f64::from(p.mean_return)));
     Ok(RunRow {
-        env: field("env")?.as_str().unwrap_or_default().to_string(),
+        env: env_label(&s, dir)?,
         algo: field("algo")?.as_str().unwrap_or_default().to_string(),
         seed: field("seed")?.as_u64().unwrap_or_default(),
         env_steps: env_steps as f64,
@@ -194,6 +203,18 @@ fn read_run(dir: &Path, threshold: f64) -> anyhow::Result<RunRow> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn env_label_keeps_runs_of_other_rules_apart() {
+        let dir = Path::new("run");
+        let push = serde_json::json!({"env": "3m/CBC", "env_options": "collisions=push"});
+        assert_eq!(env_label(&push, dir).unwrap(), "3m/CBC (collisions=push)");
+        let default = serde_json::json!({"env": "3m/CBC", "env_options": null});
+        assert_eq!(env_label(&default, dir).unwrap(), "3m/CBC");
+        let older = serde_json::json!({"env": "3m/CBC"});
+        assert_eq!(env_label(&older, dir).unwrap(), "3m/CBC", "summaries from before the field");
+        assert!(env_label(&serde_json::json!({}), dir).unwrap_err().to_string().contains("no `env`"));
+    }
 
     #[test]
     fn mean_and_sample_std() {

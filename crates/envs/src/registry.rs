@@ -13,6 +13,14 @@ pub struct EnvOptions {
     pub combat: combat::CombatOptions,
 }
 
+impl EnvOptions {
+    /// The options that change how env `name` plays, where they differ from the defaults (e.g.
+    /// `collisions=push` for a combat env; `None` under the defaults or when its suite has none).
+    pub fn label_for(&self, name: &str) -> Option<String> {
+        combat::preset_names().iter().any(|n| n == name).then(|| self.combat.rules_label()).flatten()
+    }
+}
+
 /// A suite's constructor: `None` when the name is not one of the suite's.
 type Build = fn(&str, &EnvOptions) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>>;
 
@@ -80,6 +88,15 @@ fn unknown(name: &str) -> EnvError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn options_label_only_the_suite_they_belong_to() {
+        let push = combat::CombatOptions { collisions: combat::Collisions::Push, ..Default::default() };
+        let options = EnvOptions { combat: push };
+        assert_eq!(options.label_for("3m/CBC").as_deref(), Some("collisions=push"));
+        assert_eq!(options.label_for("pass/CRB"), None, "combat rules do not change a GridWorld");
+        assert_eq!(EnvOptions::default().label_for("3m/CBC"), None);
+    }
 
     #[test]
     fn unknown_name_lists_valid_ones_and_suggests_nearest() {

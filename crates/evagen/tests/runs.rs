@@ -82,6 +82,7 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     assert_eq!(summary["status"], "completed");
     assert_eq!(summary["env_steps"], 600);
     assert_eq!(summary["budget_env_steps"], 600);
+    assert!(summary["env_options"].is_null(), "a GridWorld has no options: {summary}");
     assert_eq!((&summary["command"], &summary["build_commit"]), (&meta["command"], &meta["build_commit"]));
 
     // A different seed trains differently.

@@ -86,7 +86,26 @@ pub enum EnemyAi {
     Retarget,
 }
 
+impl Collisions {
+    /// Its name in a config (`combat.collisions`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Collisions::Orca => "orca",
+            Collisions::Push => "push",
+        }
+    }
+}
+
 impl EnemyAi {
+    /// Its name in a config (`combat.enemy_ai`).
+    pub fn name(self) -> &'static str {
+        match self {
+            EnemyAi::Auto => "auto",
+            EnemyAi::AttackMove => "attack_move",
+            EnemyAi::Retarget => "retarget",
+        }
+    }
+
     /// The rule played on `map` ([`EnemyAi::Auto`] resolved).
     pub fn on(self, map: MapId) -> EnemyAi {
         match (self, map) {
@@ -107,6 +126,23 @@ pub struct CombatOptions {
     pub enemy_ai: EnemyAi,
     /// The policy of [`MultiAgentEnv::scripted_actions`] (rendering, `evagen baseline`).
     pub script: Script,
+}
+
+impl CombatOptions {
+    /// The rules where they differ from the defaults, e.g. `collisions=push, enemy_ai=retarget`
+    /// (`None` under the defaults); the scripted policy is left out, as it plays no part in a
+    /// run's training or evaluation.
+    pub fn rules_label(&self) -> Option<String> {
+        let default = CombatOptions::default();
+        let parts: Vec<String> = [
+            (self.collisions != default.collisions).then(|| format!("collisions={}", self.collisions.name())),
+            (self.enemy_ai != default.enemy_ai).then(|| format!("enemy_ai={}", self.enemy_ai.name())),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        (!parts.is_empty()).then(|| parts.join(", "))
+    }
 }
 
 /// How the team reward is computed.
@@ -229,6 +265,23 @@ pub fn build(name: &str, options: &CombatOptions) -> Option<Result<Box<dyn Multi
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rules_label_names_only_the_rules_that_differ_from_the_defaults() {
+        for c in [Collisions::Orca, Collisions::Push] {
+            assert_eq!(serde_json::to_value(c).unwrap(), c.name(), "{c:?}");
+        }
+        for e in [EnemyAi::Auto, EnemyAi::AttackMove, EnemyAi::Retarget] {
+            assert_eq!(serde_json::to_value(e).unwrap(), e.name(), "{e:?}");
+        }
+        assert_eq!(CombatOptions::default().rules_label(), None);
+        let scripted = CombatOptions { script: Script::StandStill, ..CombatOptions::default() };
+        assert_eq!(scripted.rules_label(), None, "the scripted policy is no rule");
+        let first = CombatOptions { collisions: Collisions::Push, enemy_ai: EnemyAi::Retarget, ..scripted };
+        assert_eq!(first.rules_label().as_deref(), Some("collisions=push, enemy_ai=retarget"));
+        let push = CombatOptions { collisions: Collisions::Push, ..CombatOptions::default() };
+        assert_eq!(push.rules_label().as_deref(), Some("collisions=push"));
+    }
 
     #[test]
     fn presets_carry_table_2_values() {

@@ -83,6 +83,9 @@ pub enum Status {
 pub struct Summary {
     /// Environment name.
     pub env: String,
+    /// The env options that change how it plays, where they differ from the defaults (e.g.
+    /// combat's `collisions=push`); `None` under the defaults.
+    pub env_options: Option<String>,
     /// Algorithm name, with any added bonus ([`Config::label`]).
     pub algo: String,
     /// Run seed.
@@ -546,6 +549,7 @@ fn drive(
     let wall_s = start.elapsed().as_secs_f64();
     let summary = Summary {
         env: config.env.clone(),
+        env_options: config.env_options().label_for(&config.env),
         algo: config.label(),
         seed: config.seed,
         budget_env_steps: config.steps,
