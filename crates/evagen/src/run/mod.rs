@@ -391,6 +391,7 @@ fn resume_at(
         truncate_csv(&dir.join(log), trainer.env_steps())?;
     }
     truncate_jsonl(&dir.join("metrics.jsonl"), trainer.env_steps())?;
+    tensorboard::truncate_events(dir, trainer.env_steps())?;
     write_file(&dir.join("config.toml"), &config.to_toml())?;
     let meta_path = dir.join("meta.json");
     let mut meta = read_json(&meta_path)?;

@@ -118,6 +118,74 @@ impl EventWriter {
     }
 }
 
+/// The step of an `Event` (field 2), if its bytes hold one before anything this module does not
+/// write.
+fn event_step(mut data: &[u8]) -> Option<u64> {
+    let varint = |data: &mut &[u8]| -> Option<u64> {
+        let (mut v, mut shift) = (0u64, 0);
+        loop {
+            let (&byte, rest) = data.split_first()?;
+            *data = rest;
+            v |= u64::from(byte & 0x7f) << shift;
+            if byte & 0x80 == 0 {
+                return Some(v);
+            }
+            shift += 7;
+        }
+    };
+    loop {
+        match varint(&mut data)? {
+            0x09 => data = data.get(8..)?, // wall_time, a double
+            0x10 => return varint(&mut data),
+            _ => return None,
+        }
+    }
+}
+
+/// The records of a TFRecord file that are whole (their CRCs check), as byte ranges with their
+/// event's step; a record cut short by a kill, and all after it, are left out.
+fn records(bytes: &[u8]) -> Vec<(std::ops::Range<usize>, Option<u64>)> {
+    let (mut at, mut out) = (0, Vec::new());
+    while let Some(header) = bytes.get(at..at + 12) {
+        let (len_bytes, crc) = header.split_at(8);
+        let len = u64::from_le_bytes(len_bytes.try_into().expect("8 bytes")) as usize;
+        let whole = u32::from_le_bytes(crc.try_into().expect("4 bytes")) == masked_crc(len_bytes);
+        let end = at + 16 + len;
+        let Some(data) = bytes.get(at + 12..at + 12 + len).filter(|_| whole && end <= bytes.len()) else {
+            break;
+        };
+        if u32::from_le_bytes(bytes[end - 4..end].try_into().expect("4 bytes")) != masked_crc(data) {
+            break;
+        }
+        out.push((at..end, event_step(data)));
+        at = end;
+    }
+    out
+}
+
+/// Drops from every event file in `dir` the events past `env_steps` and any record cut short,
+/// as a resume from a checkpoint at `env_steps` does to the CSV logs (else TensorBoard shows
+/// the steps that the killed process logged beyond it twice).
+pub fn truncate_events(dir: &Path, env_steps: u64) -> Result<(), Error> {
+    let entries = std::fs::read_dir(dir).map_err(Error::io("listing", dir))?;
+    for entry in entries {
+        let path = entry.map_err(Error::io("listing", dir))?.path();
+        if !path.file_name().is_some_and(|n| n.to_string_lossy().starts_with("events.out.tfevents.")) {
+            continue;
+        }
+        let bytes = std::fs::read(&path).map_err(Error::io("reading", &path))?;
+        let kept: Vec<u8> = records(&bytes)
+            .into_iter()
+            .filter(|(_, step)| step.is_none_or(|s| s <= env_steps))
+            .flat_map(|(range, _)| bytes[range].iter().copied())
+            .collect();
+        if kept != bytes {
+            std::fs::write(&path, kept).map_err(Error::io("writing", &path))?;
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,6 +291,31 @@ mod tests {
         assert_eq!(tags(0), vec![("eval/success_rate".into(), 0.5), ("eval/return".into(), -12.25)]);
         assert_eq!(events[1].0, 6400);
         assert_eq!(tags(1).last().unwrap(), &("eva/g".to_string(), 0.125));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn truncation_drops_the_events_past_a_step_and_a_record_cut_short() {
+        let dir = std::env::temp_dir().join(format!("evagen-tb-cut-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let header: Vec<String> = ["env_steps", "train/return"].map(String::from).to_vec();
+        let mut w = EventWriter::create(&dir).unwrap();
+        for step in [100u64, 200, 300, 400] {
+            w.row(&header, &[step.to_string(), "1.5".into()]).unwrap();
+        }
+        let whole = std::fs::read(&w.path).unwrap();
+        // A kill in the middle of a fifth record.
+        let mut cut = whole.clone();
+        cut.extend_from_slice(&whole[whole.len() - 30..whole.len() - 10]);
+        std::fs::write(&w.path, &cut).unwrap();
+        truncate_events(&dir, 200).unwrap();
+        let (version, events) = read_events(&w.path);
+        assert_eq!(version, "brain.Event:2", "the file-version event stays");
+        assert_eq!(events.iter().map(|e| e.0).collect::<Vec<_>>(), vec![100, 200]);
+        // Nothing past the step: the file is left as it is.
+        let before = std::fs::read(&w.path).unwrap();
+        truncate_events(&dir, 200).unwrap();
+        assert_eq!(std::fs::read(&w.path).unwrap(), before);
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
