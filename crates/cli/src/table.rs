@@ -19,9 +19,10 @@ use evagen::sweep::Sweep;
 pub struct TableArgs {
     /// The sweep file whose runs fill the table (e.g. `configs/tables/table1_gridworld.toml`).
     file: PathBuf,
-    /// Root of the run directories (default: the sweep's `out`).
+    /// Root of the run directories (default: the sweep's `out`); repeat it to join archives,
+    /// each run read from the first root that holds its `summary.json`.
     #[arg(long)]
-    runs: Option<PathBuf>,
+    runs: Vec<PathBuf>,
     /// Output: md | tex | csv.
     #[arg(long, default_value = "md")]
     format: String,
@@ -175,7 +176,7 @@ fn cell_text(xs: &[f64], ci: bool, k: usize) -> String {
 /// Runs `evagen table`.
 pub fn run(args: &TableArgs) -> Result<()> {
     let sweep = Sweep::read(&args.file).with_context(|| format!("reading sweep {}", args.file.display()))?;
-    let root = args.runs.clone().unwrap_or_else(|| sweep.out.clone());
+    let roots = if args.runs.is_empty() { vec![sweep.out.clone()] } else { args.runs.clone() };
     let sampled = match args.protocol.as_str() {
         "greedy" => false,
         "sampled" => true,
@@ -190,7 +191,11 @@ pub fn run(args: &TableArgs) -> Result<()> {
         for a in 0..algos.len() {
             let first = &plan[e * per_env + a * sweep.seeds.len()];
             let relative = first.dir.strip_prefix(&sweep.out).unwrap_or(&first.dir).to_path_buf();
-            let seed_dir = |seed: u64| root.join(relative.with_file_name(format!("seed{seed}")));
+            let seed_dir = |seed: u64| {
+                let dirs: Vec<PathBuf> =
+                    roots.iter().map(|r| r.join(relative.with_file_name(format!("seed{seed}")))).collect();
+                dirs.iter().find(|d| d.join("summary.json").exists()).unwrap_or(&dirs[0]).clone()
+            };
             cells.insert((e, a), read_cell(seed_dir, &sweep.seeds, &metrics, sweep.steps, sampled)?);
         }
     }

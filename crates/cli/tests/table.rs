@@ -94,5 +94,14 @@ fn the_table_fills_cells_by_hand_and_matches_its_golden_files() {
         serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     assert_eq!(json["gridworld"]["pass/CRB"]["mappo"]["seed_1"]["absolute_metrics"]["SR %"][0], 50.0);
     assert_eq!(json["combat"]["2m_vs_1z/CBC"]["mappo"]["seed_0"]["step_0"]["step_count"], 1000);
+
+    // The same runs split over two archives (`--runs A --runs B`) give the same table; a run
+    // is read from the first root that has it.
+    let other = dir.join("other");
+    std::fs::create_dir_all(other.join("2m_vs_1z")).unwrap();
+    std::fs::rename(dir.join("runs/2m_vs_1z/CBC"), other.join("2m_vs_1z/CBC")).unwrap();
+    assert_ne!(table(&dir, &[]), md, "the combat runs have moved");
+    assert_eq!(table(&dir, &["--runs", "runs", "--runs", "other"]), md);
+    assert_eq!(table(&dir, &["--runs", "other", "--runs", "runs"]), md);
     std::fs::remove_dir_all(dir).unwrap();
 }
