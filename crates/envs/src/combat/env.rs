@@ -296,11 +296,18 @@ impl MultiAgentEnv for CombatEnv {
     }
 
     fn scripted_actions(&mut self, _rng: &mut EnvRng, actions: &mut [usize]) {
-        scripted::act(self, self.config.options.script, actions);
+        let scene = scripted::Scene {
+            units: &self.world.units,
+            slots: &self.slots,
+            avail: &self.avail,
+            layout: &self.layout,
+            terrain: self.world.scenario.terrain,
+        };
+        scripted::act(&scene, self.config.options.script, actions);
     }
 
     fn render(&self) -> image::RgbImage {
-        super::render::frame(self)
+        super::render::frame(&self.world.units, self.world.scenario.terrain)
     }
 
     fn legend(&self) -> &'static [(&'static str, [u8; 3])] {

@@ -3,10 +3,9 @@
 
 use image::{Rgb, RgbImage};
 
-use super::env::CombatEnv;
 use super::geom::Vec2;
-use super::maps::MAP_SIZE;
-use super::units::Team;
+use super::maps::{MAP_SIZE, Terrain};
+use super::units::{Team, Unit};
 use crate::render::{draw_line, fill_circle, fill_rect};
 
 /// Pixels per map unit: a marine (radius 0.375) is a disc 15 px across, a 640 px frame.
@@ -49,11 +48,10 @@ fn bar(img: &mut RgbImage, (x, y): (f32, f32), w: f32, fraction: f32, colour: Rg
     fill_rect(img, x, y, (w as f32 * fraction).round() as i64, h, colour);
 }
 
-/// The current frame of `env`.
-pub(super) fn frame(env: &CombatEnv) -> RgbImage {
+/// The frame of `units` on `terrain`.
+pub(super) fn frame(units: &[Unit], terrain: Terrain) -> RgbImage {
     let side = (MAP_SIZE * SCALE) as u32;
     let mut img = RgbImage::from_pixel(side, side, CLIFF);
-    let terrain = env.config().map.scenario().terrain;
     let cell = SCALE as i64;
     for cx in 0..MAP_SIZE as i64 {
         for cy in 0..MAP_SIZE as i64 {
@@ -63,7 +61,6 @@ pub(super) fn frame(env: &CombatEnv) -> RgbImage {
             }
         }
     }
-    let units = env.units();
     let live = || units.iter().filter(|u| u.alive());
     for u in live() {
         if let Some(t) = u.fired_at {

@@ -2,9 +2,9 @@
 //!
 //! All only ever pick legal actions and ignore decoys (they know which units are real).
 
-use super::encode::{ATTACK_0, DIRECTIONS, MOVE_NORTH, NOOP, SIGHT_RANGE, STOP};
-use super::env::CombatEnv;
+use super::encode::{ATTACK_0, DIRECTIONS, Layout, MOVE_NORTH, NOOP, SIGHT_RANGE, STOP};
 use super::geom::Vec2;
+use super::maps::Terrain;
 use super::units::{STEP_MUL, TICK};
 use super::units::{Team, Unit};
 
@@ -29,6 +29,21 @@ pub enum Script {
     StandStill,
 }
 
+/// What a scripted policy reads of a battle: the true units and the agents' last masks.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Scene<'a> {
+    /// Every unit: agents first (in agent order), then real enemies, then decoys.
+    pub units: &'a [Unit],
+    /// The unit index behind each enemy slot (action `ATTACK_0 + j`).
+    pub slots: &'a [u8],
+    /// The agents' masks, `[N × n_actions]`.
+    pub avail: &'a [bool],
+    /// Sizes of the agents' actions.
+    pub layout: &'a Layout,
+    /// The ground.
+    pub terrain: Terrain,
+}
+
 /// How far a unit at full speed walks in one agent step.
 fn step_travel(u: &Unit) -> f32 {
     u.stats().speed * TICK * STEP_MUL as f32
@@ -45,18 +60,18 @@ fn best_move(mask: &[bool], score: impl Fn(Vec2) -> f32) -> Option<usize> {
         .map(|(d, _)| MOVE_NORTH + d)
 }
 
-/// Live real enemies of `env`.
-fn enemies(env: &CombatEnv) -> impl Iterator<Item = &Unit> {
-    env.units().iter().filter(|e| e.team == Team::Enemy && e.alive())
+/// Live real enemies of `scene`.
+fn enemies<'a>(scene: &Scene<'a>) -> impl Iterator<Item = &'a Unit> {
+    scene.units.iter().filter(|e| e.team == Team::Enemy && e.alive())
 }
 
 /// The shorter-ranged enemy agent `i` should get away from now, if any ([`Script::Kite`]):
 /// the nearest one if it could reach the agent within about a step (sooner if it hunts it).
-fn danger(env: &CombatEnv, i: usize) -> Option<Vec2> {
-    let me = &env.units()[i];
+fn danger(scene: &Scene<'_>, i: usize) -> Option<Vec2> {
+    let me = &scene.units[i];
     let s = me.stats();
     let dist = |e: &&Unit| me.pos.dist(e.pos);
-    enemies(env)
+    enemies(scene)
         .filter(|e| e.stats().range < s.range)
         .min_by(|a, b| dist(a).total_cmp(&dist(b)))
         .filter(|e| {
@@ -67,10 +82,10 @@ fn danger(env: &CombatEnv, i: usize) -> Option<Vec2> {
 }
 
 /// The move that takes agent `i` away from `from`, preferring open ground.
-fn retreat(env: &CombatEnv, i: usize, from: Vec2, mask: &[bool]) -> Option<usize> {
-    let me = &env.units()[i];
+fn retreat(scene: &Scene<'_>, i: usize, from: Vec2, mask: &[bool]) -> Option<usize> {
+    let me = &scene.units[i];
     let travel = step_travel(me);
-    let terrain = env.config().map.scenario().terrain;
+    let terrain = scene.terrain;
     best_move(mask, |dir| {
         let next = me.pos + dir * travel;
         // How far one could keep running this way (up to 6).
@@ -87,13 +102,13 @@ fn hit_value(attacker: &Unit, target: &Unit) -> f32 {
 }
 
 /// Writes the scripted action of every agent.
-pub(super) fn act(env: &CombatEnv, script: Script, actions: &mut [usize]) {
+pub(super) fn act(scene: &Scene<'_>, script: Script, actions: &mut [usize]) {
     match script {
-        Script::FocusFire => focus_fire(env, false, actions),
-        Script::Kite => focus_fire(env, true, actions),
-        Script::AttackNearest => attack_nearest(env, actions),
+        Script::FocusFire => focus_fire(scene, false, actions),
+        Script::Kite => focus_fire(scene, true, actions),
+        Script::AttackNearest => attack_nearest(scene, actions),
         Script::StandStill => {
-            for (a, u) in actions.iter_mut().zip(env.units()) {
+            for (a, u) in actions.iter_mut().zip(scene.units) {
                 *a = if u.alive() { STOP } else { NOOP };
             }
         }
@@ -101,21 +116,21 @@ pub(super) fn act(env: &CombatEnv, script: Script, actions: &mut [usize]) {
 }
 
 /// [`Script::AttackNearest`].
-fn attack_nearest(env: &CombatEnv, actions: &mut [usize]) {
-    let (units, na) = (env.units(), env.layout().n_actions);
+fn attack_nearest(scene: &Scene<'_>, actions: &mut [usize]) {
+    let (units, na) = (scene.units, scene.layout.n_actions);
     for (i, action) in actions.iter_mut().enumerate() {
         let me = &units[i];
-        let mask = &env.avail()[i * na..(i + 1) * na];
-        let dist = |j: &usize| me.pos.dist(units[usize::from(env.slots()[*j])].pos);
-        let real = |j: &usize| units[usize::from(env.slots()[*j])].team == Team::Enemy;
-        let nearest = (0..env.slots().len())
+        let mask = &scene.avail[i * na..(i + 1) * na];
+        let dist = |j: &usize| me.pos.dist(units[usize::from(scene.slots[*j])].pos);
+        let real = |j: &usize| units[usize::from(scene.slots[*j])].team == Team::Enemy;
+        let nearest = (0..scene.slots.len())
             .filter(real)
             .filter(|&j| mask[ATTACK_0 + j])
             .min_by(|a, b| dist(a).total_cmp(&dist(b)));
         *action = match nearest {
             _ if !me.alive() => NOOP,
             Some(j) => ATTACK_0 + j,
-            None => enemies(env)
+            None => enemies(scene)
                 .min_by(|a, b| me.pos.dist(a.pos).total_cmp(&me.pos.dist(b.pos)))
                 .and_then(|e| best_move(mask, |dir| dir.dot(e.pos - me.pos)))
                 .unwrap_or(STOP),
@@ -124,12 +139,12 @@ fn attack_nearest(env: &CombatEnv, actions: &mut [usize]) {
 }
 
 /// [`Script::FocusFire`], or [`Script::Kite`] with `kite`.
-fn focus_fire(env: &CombatEnv, kite: bool, actions: &mut [usize]) {
-    let units = env.units();
-    let layout = env.layout();
+fn focus_fire(scene: &Scene<'_>, kite: bool, actions: &mut [usize]) {
+    let units = scene.units;
+    let layout = scene.layout;
     let (n, na) = (layout.n_agents, layout.n_actions);
-    let avail = env.avail();
-    let enemy = |j: usize| &units[usize::from(env.slots()[j])];
+    let avail = scene.avail;
+    let enemy = |j: usize| &units[usize::from(scene.slots[j])];
     let may_attack = |i: usize, j: usize| avail[i * na + ATTACK_0 + j];
     let live = || units[..n].iter().filter(|u| u.alive());
     let centre = live().fold(Vec2::default(), |c, u| c + u.pos) * (1.0 / live().count().max(1) as f32);
@@ -155,7 +170,7 @@ fn focus_fire(env: &CombatEnv, kite: bool, actions: &mut [usize]) {
         left[usize::from(j)] = enemy(usize::from(j)).health();
     }
     // The fight is on once some enemy has a target: then idle agents walk in to help.
-    let fighting = enemies(env).any(|e| e.target.is_some());
+    let fighting = enemies(scene).any(|e| e.target.is_some());
     for (i, action) in actions.iter_mut().enumerate() {
         let me = &units[i];
         let mask = &avail[i * na..(i + 1) * na];
@@ -163,7 +178,7 @@ fn focus_fire(env: &CombatEnv, kite: bool, actions: &mut [usize]) {
             *action = NOOP;
             continue;
         }
-        let escape = kite.then(|| danger(env, i).and_then(|from| retreat(env, i, from, mask)));
+        let escape = kite.then(|| danger(scene, i).and_then(|from| retreat(scene, i, from, mask)));
         if let Some(m) = escape.flatten() {
             *action = m;
             continue;
