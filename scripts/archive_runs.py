@@ -95,7 +95,15 @@ def readme(run, rel, doc):
         f"Every file here ({', '.join('`' + f + '`' for f in files)}) was written by the `evagen`",
         f"runner of the command below, run from the repository root with the release binary of commit",
         f"{commit} (`meta.json` keeps the original command line, which wrote to a scratch `runs/`",
-        "directory; with `--out` as below it writes this folder, `train.csv` ungzipped):",
+        *(
+            [
+                "directory: the sweep file's `out`, copied here with `train.csv` gzipped; the sweep file is read",
+                "when a run starts, and later commits may have added envs to it, so `config.toml` here is what",
+                "this run resolved and `train --config` below reruns exactly it):",
+            ]
+            if " sweep run " in command
+            else ["directory; with `--out` as below it writes this folder, `train.csv` ungzipped):"]
+        ),
         "",
         "```sh",
         f"git checkout {commit} && cargo build --release",
