@@ -95,6 +95,25 @@ fn the_table_fills_cells_by_hand_and_matches_its_golden_files() {
     assert_eq!(json["gridworld"]["pass/CRB"]["mappo"]["seed_1"]["absolute_metrics"]["SR %"][0], 50.0);
     assert_eq!(json["combat"]["2m_vs_1z/CBC"]["mappo"]["seed_0"]["step_0"]["step_count"], 1000);
 
+    // The paper's numbers beside ours (`--paper`); a malformed paper file is refused by line.
+    let paper = "env,algo,primary,secondary\npass/CRB,mappo,80,41.5\n2m_vs_1z/CBC,eva-gen,55,\n";
+    std::fs::write(dir.join("paper.csv"), paper).unwrap();
+    let with = table(&dir, &["--paper", "paper.csv"]);
+    assert!(with.contains("| 75.0 ± 35.4 / 37.5 ± 17.7 [paper 80.0 / 41.5] |"), "{with}");
+    assert!(with.contains("| – [paper 55.0 / –] |"), "{with}");
+    assert!(with.contains("**100.0 / 100.0 (n=1)** |"), "cells without a paper row unchanged: {with}");
+    std::fs::write(dir.join("bad.csv"), "env,algo,primary,secondary\n3m/CBC,mappo,36.7%,\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_evagen"))
+        .args(["table", "t.toml", "--paper", "bad.csv"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("bad.csv line 2: primary `36.7%` is not a number"),
+        "{err}"
+    );
+
     // The same runs split over two archives (`--runs A --runs B`) give the same table; a run
     // is read from the first root that has it.
     let other = dir.join("other");
