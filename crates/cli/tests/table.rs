@@ -102,6 +102,10 @@ fn the_table_fills_cells_by_hand_and_matches_its_golden_files() {
     assert!(with.contains("| 75.0 ± 35.4 / 37.5 ± 17.7 [paper 80.0 / 41.5] |"), "{with}");
     assert!(with.contains("| – [paper 55.0 / –] |"), "{with}");
     assert!(with.contains("**100.0 / 100.0 (n=1)** |"), "cells without a paper row unchanged: {with}");
+    assert!(
+        with.contains("[paper …]: the paper's values, from paper.csv"),
+        "the caption names the file: {with}"
+    );
     std::fs::write(dir.join("bad.csv"), "env,algo,primary,secondary\n3m/CBC,mappo,36.7%,\n").unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_evagen"))
         .args(["table", "t.toml", "--paper", "bad.csv"])

@@ -9,8 +9,12 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 
-/// The paper's (primary, secondary) values per (env, method).
-pub(super) struct Paper(BTreeMap<(String, String), [Option<f64>; 2]>);
+/// The paper's (primary, secondary) values per (env, method), and the file they came from.
+pub(super) struct Paper {
+    values: BTreeMap<(String, String), [Option<f64>; 2]>,
+    /// The file read.
+    pub source: std::path::PathBuf,
+}
 
 const HEADER: &str = "env,algo,primary,secondary";
 
@@ -43,14 +47,14 @@ impl Paper {
                 bail!("{}: a second row for {env} / {algo}", at());
             }
         }
-        Ok(Paper(values))
+        Ok(Paper { values, source: path.to_path_buf() })
     }
 
     /// The paper's values for `env` and `algo` as a cell suffix (`paper 36.7 / –`), if it has a
     /// row for them.
     pub(super) fn text(&self, env: &str, algo: &str) -> Option<String> {
         let show = |v: Option<f64>| v.map_or("–".to_string(), |x| format!("{x:.1}"));
-        let [p, s] = self.0.get(&(env.to_string(), algo.to_string()))?;
+        let [p, s] = self.values.get(&(env.to_string(), algo.to_string()))?;
         Some(format!("paper {} / {}", show(*p), show(*s)))
     }
 }

@@ -55,6 +55,9 @@ impl Filled<'_> {
                 cells.len()
             ));
         }
+        if let Some(paper) = &self.paper {
+            s.push_str(&format!("; [paper …]: the paper's values, from {}", paper.source.display()));
+        }
         s
     }
 
