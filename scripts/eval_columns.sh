@@ -7,8 +7,9 @@ cols=$1
 shift
 find "$@" -name eval.csv | sort | while read -r f; do
   awk -F, -v cols="$cols" -v run="$(dirname "$f")" '
-    NR == 1 { n = split(cols, want, " "); for (i = 1; i <= NF; i++) idx[$i] = i; next }
-    NR == 2 { first = $0 }
+    /^#/ { next }
+    !seen++ { n = split(cols, want, " "); for (i = 1; i <= NF; i++) idx[$i] = i; next }
+    seen == 2 { first = $0 }
     { last = $0; steps = $1 }
     END {
       split(first, a, ","); split(last, b, ",");

@@ -17,9 +17,10 @@ from pathlib import Path
 
 
 def evals(run):
-    """Every row of a run's eval.csv as {column: float}."""
+    """Every row of a run's eval.csv as {column: float} (its `#` provenance line skipped)."""
     with open(run / "eval.csv") as f:
-        return [{k.removeprefix("eval/"): float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        rows = csv.DictReader(line for line in f if not line.startswith("#"))
+        return [{k.removeprefix("eval/"): float(v) for k, v in row.items()} for row in rows]
 
 
 def cell(values):

@@ -8,5 +8,6 @@ dir=$1
 awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
   { b = int($1 / 1000000); n[b] += $col["train/episodes"]; s[b] += $col["train/episodes"] * $col["train/success_rate"] }
   END { for (k in n) printf "%d %d %.4f %d\n", k, n[k], s[k] / n[k], s[k] + 0.5 }' "$dir/train.csv" | sort -n
-awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
-  { printf "%s%s:%s", (NR > 2 ? " " : ""), $col["env_steps"], $col["eval/success_rate"] } END { print "" }' "$dir/eval.csv"
+awk -F, '/^#/ { next }
+  !seen++ { for (i = 1; i <= NF; i++) col[$i] = i; next }
+  { printf "%s%s:%s", (seen > 2 ? " " : ""), $col["env_steps"], $col["eval/success_rate"] } END { print "" }' "$dir/eval.csv"

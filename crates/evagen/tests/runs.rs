@@ -70,7 +70,9 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
         assert_eq!(read(&ra.dir.join(f)), read(&rb.dir.join(f)), "{f} differs between identical runs");
     }
     assert_eq!(read(&ra.dir.join("train.csv")).lines().count(), 7);
-    assert_eq!(read(&ra.dir.join("eval.csv")).lines().count(), 5, "evals at 0, 200, 400, 600");
+    let eval = read(&ra.dir.join("eval.csv"));
+    assert_eq!(eval.lines().count(), 6, "provenance, header, evals at 0, 200, 400, 600");
+    assert!(eval.starts_with("# written by: test (evagen build "), "{eval}");
     let meta: serde_json::Value = serde_json::from_str(&read(&ra.dir.join("meta.json"))).unwrap();
     assert_eq!(meta["command"], "test");
     assert!(meta["end_unix"].as_f64().is_some());
@@ -302,7 +304,11 @@ fn a_cmimc_run_logs_its_mi_term_and_resumes_exactly() {
     assert_eq!(filled(&train, "mi/jsd_loss"), 6, "every iteration trains the views");
     let (resumed, eval) = kill_and_resume(&r.dir);
     assert_eq!(train, resumed, "train.csv differs after resume");
-    assert_eq!(eval.lines().count(), 5, "evaluations at 0, 200, 400, 600 and the header");
+    assert_eq!(
+        eval.lines().count(),
+        6,
+        "evaluations at 0, 200, 400, 600, the header and the provenance line"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 

@@ -28,12 +28,13 @@ pub fn read_eval_curve(dir: &Path) -> Result<Vec<EvalPoint>, Error> {
 }
 
 /// The env steps and the named columns (e.g. `eval/vr_ls`) of every row of a run directory's
-/// `eval.csv`; a missing column or a malformed row is an error naming the file.
+/// `eval.csv` (lines starting with `#`, the provenance line, skipped); a missing column or a
+/// malformed row is an error naming the file.
 pub fn read_eval_columns(dir: &Path, names: &[&str]) -> Result<Vec<(u64, Vec<f32>)>, Error> {
     let path = dir.join("eval.csv");
     let text = std::fs::read_to_string(&path).map_err(Error::io("reading", &path))?;
     let bad = |message: String| Error::Parse { origin: path.display().to_string(), message };
-    let mut lines = text.lines();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let col = |name: &str| {
         header
@@ -109,8 +110,8 @@ mod tests {
     fn the_eval_curve_is_read_by_column_name_and_a_bad_row_is_an_error() {
         let dir = std::env::temp_dir().join(format!("evagen-eval-curve-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        std::fs::write(dir.join("eval.csv"), "eval/return,env_steps,eval/success_rate\n7.5,100,0.25\n")
-            .unwrap();
+        let text = "# written by: evagen train (evagen build abc)\neval/return,env_steps,eval/success_rate\n7.5,100,0.25\n";
+        std::fs::write(dir.join("eval.csv"), text).unwrap();
         let curve = read_eval_curve(&dir).unwrap();
         assert_eq!(curve, vec![EvalPoint { env_steps: 100, success_rate: 0.25, mean_return: 7.5 }]);
         std::fs::write(dir.join("eval.csv"), "env_steps,eval/success_rate,eval/return\n100,0.2\n").unwrap();

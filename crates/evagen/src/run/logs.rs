@@ -50,15 +50,17 @@ pub(super) fn truncate_jsonl(path: &Path, env_steps: u64) -> Result<(), Error> {
 }
 
 /// Drops the rows of a CSV log past `env_steps` (its first column) and any partial row (fewer
-/// fields than the header: a write cut short by a kill), keeping the header.
+/// fields than the header: a write cut short by a kill), keeping the header and `#` lines.
 pub(super) fn truncate_csv(path: &Path, env_steps: u64) -> Result<(), Error> {
     let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
-    let fields = text.lines().next().map_or(0, |h| h.split(',').count());
+    let comment = |l: &str| l.starts_with('#');
+    let header = text.lines().find(|l| !comment(l));
+    let fields = header.map_or(0, |h| h.split(',').count());
     let mut kept = String::new();
-    for (k, line) in text.lines().enumerate() {
+    for line in text.lines() {
         let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
         let whole = line.split(',').count() == fields;
-        if k == 0 || (whole && step.is_some_and(|s| s <= env_steps)) {
+        if comment(line) || Some(line) == header || (whole && step.is_some_and(|s| s <= env_steps)) {
             kept.push_str(line);
             kept.push('\n');
         }
@@ -186,6 +188,10 @@ mod tests {
         std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3").unwrap();
         truncate_csv(&path, 300).unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n", "a partial row goes");
+        std::fs::write(&path, "# written by: x,y\nenv_steps,a,b\n100,1,2\n200,3,4\n").unwrap();
+        truncate_csv(&path, 100).unwrap();
+        let kept = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(kept, "# written by: x,y\nenv_steps,a,b\n100,1,2\n", "the provenance line stays");
         std::fs::remove_file(&path).unwrap();
     }
 

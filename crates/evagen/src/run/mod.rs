@@ -300,6 +300,9 @@ pub fn train(
     )?;
     let metrics = trainer.metric_names();
     append_row(&dir.join("train.csv"), &train_header(metrics, trainer.extension_columns()))?;
+    let provenance =
+        format!("# written by: {} (evagen build {})", opts.command, build_commit().unwrap_or("unknown"));
+    append_row(&dir.join("eval.csv"), &[provenance])?;
     append_row(&dir.join("eval.csv"), &eval_header(metrics))?;
     append_row(
         &dir.join("perf.csv"),
