@@ -2,7 +2,7 @@
 """Archives finished run directories into results/raw/ with a provenance README each.
 
 Usage:
-  scripts/archive_runs.py SRC DEST DOC      copy every run under SRC (config.toml, eval.csv,
+  scripts/archive_runs.py SRC DEST DOC      copy every run under SRC (config.toml, eval.csv, eval_episodes.csv,
                                             meta.json, summary.json, train.csv gzipped) to DEST
   scripts/archive_runs.py --readme DIR DOC  rewrite the README of every archived run under DIR
   scripts/archive_runs.py --readme-all      rewrite every README this script wrote under
@@ -23,7 +23,7 @@ import re
 import shutil
 import sys
 
-FILES = ["config.toml", "eval.csv", "meta.json", "perf.csv", "summary.json"]
+FILES = ["config.toml", "eval.csv", "eval_episodes.csv", "meta.json", "perf.csv", "summary.json"]
 
 
 def runnable(command):

@@ -64,6 +64,12 @@ pub fn run_env(args: &BenchEnvArgs) -> anyhow::Result<()> {
         args.envs > 0 && args.steps > 0 && args.threads > 0 && args.repeat > 0,
         "--envs, --steps, --repeat and --threads must be positive"
     );
+    anyhow::ensure!(
+        args.threads <= evagen::config::MAX_THREADS,
+        "--threads {}: at most {} (as a run's `threads`)",
+        args.threads,
+        evagen::config::MAX_THREADS
+    );
     if args.markdown {
         println!(
             "| env | agents | envs | threads | agent-steps/s (median of {}) | range | env-steps/s |",
@@ -143,6 +149,11 @@ impl Progress {
 /// Times `args.repeat` runs of `args.steps` vectorised steps of `name`.
 fn bench_one(name: &str, args: &BenchEnvArgs, progress: &Progress) -> anyhow::Result<EnvBench> {
     let options = args.options.options()?;
+    let spec = make_env_with(name, &options)?.spec().clone();
+    evagen::memory::check(
+        || format!("--envs {} of {name}", args.envs),
+        evagen::memory::env_bytes(&spec, args.envs),
+    )?;
     let envs = (0..args.envs).map(|_| make_env_with(name, &options)).collect::<Result<Vec<_>, _>>()?;
     let mut venv = VecEnv::new(envs, args.seed, args.threads);
     let spec = venv.spec().clone();

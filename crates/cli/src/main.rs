@@ -6,6 +6,8 @@ mod envs;
 mod plot;
 mod render;
 mod report;
+mod runs;
+mod signals;
 mod sweep;
 mod table;
 mod train;
@@ -13,7 +15,6 @@ mod train;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use evagen::run::Status;
 
 /// Decentralised multi-agent RL under partial observation: EVA-Gen and its baselines.
 /// mimalloc keeps freed pages for reuse: with the system allocator a third of training time
@@ -72,7 +73,8 @@ enum BenchCommand {
 }
 
 /// Runs the CLI; errors are printed with their causes (no backtrace) and exit with status 1; a
-/// training run stopped by Ctrl-C exits with 130, as shells expect of an interrupted command.
+/// training run stopped by Ctrl-C or SIGTERM exits with 130 or 143, as shells expect of an
+/// interrupted command.
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(code) => code,
@@ -92,10 +94,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Baseline(args) => done(baseline::run(&args)),
         Command::Report(args) => done(report::run(&args)),
         Command::Plot(args) => done(plot::run(&args)),
-        Command::Train(args) => train::run_train(&args).map(|status| match status {
-            Status::Completed => ExitCode::SUCCESS,
-            Status::Interrupted => ExitCode::from(130),
-        }),
+        Command::Train(args) => train::run_train(&args),
         Command::Eval(args) => done(train::run_eval(&args)),
         Command::Config(args) => done(train::run_config(&args)),
         Command::Bench(BenchCommand::Train(args)) => done(train::run_bench_train(&args)),

@@ -1,16 +1,15 @@
 //! `evagen plot`: the evaluation curves of runs against env steps — per (env, algorithm) group
 //! the mean over seeds and a 95% confidence band (Student's t over the seeds) — to a PNG or SVG.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use evagen::run::{read_eval_columns, read_eval_curve};
+use evagen::run::read_eval_columns;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::report::{read_label, run_summaries};
+use crate::runs;
 
 /// DejaVu Sans (Bitstream Vera licence, `assets/DejaVuSans.LICENSE`): the bitmap backend draws
 /// text with a font it is given, and a machine may have none installed.
@@ -28,6 +27,9 @@ const T_975: [f64; 30] = [
     2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
 ];
 
+/// The largest side of a plot, in pixels (a 8192² RGB image is 192 MiB).
+const MAX_SIDE: u32 = 8192;
+
 /// What a plot draws.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Metric {
@@ -40,7 +42,7 @@ pub enum Metric {
 /// Arguments of `evagen plot`.
 #[derive(clap::Args)]
 pub struct PlotArgs {
-    /// Directories searched (recursively) for run directories (those holding `summary.json`).
+    /// Directories searched (recursively) for run directories (those holding `config.toml`).
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
     /// The image to write: `.png` or `.svg`.
@@ -105,31 +107,47 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     if ext != "png" && ext != "svg" {
         bail!("--out {}: the image must be a .png or an .svg", args.out.display());
     }
-    if args.width < 200 || args.height < 150 {
-        bail!("--width {} --height {}: an image needs at least 200 × 150 pixels", args.width, args.height);
+    if args.width < 200 || args.height < 150 || args.width > MAX_SIDE || args.height > MAX_SIDE {
+        bail!(
+            "--width {} --height {}: an image between 200 × 150 and {MAX_SIDE} × {MAX_SIDE} pixels",
+            args.width,
+            args.height
+        );
     }
-    let summaries = run_summaries(&args.dirs)?;
-    let mut groups: BTreeMap<(String, String), Vec<Curve>> = BTreeMap::new();
-    for path in &summaries {
-        let dir = path.parent().expect("a file has a parent");
-        let (env, algo) = read_label(dir)?;
-        let curve: Curve = match &args.column {
-            Some(name) => read_eval_columns(dir, &[&format!("eval/{}", name.trim_start_matches("eval/"))])?
-                .into_iter()
-                .map(|(steps, v)| (steps as f64, f64::from(v[0])))
-                .collect(),
-            None => read_eval_curve(dir)?
-                .iter()
-                .map(|p| {
-                    let value = match args.metric {
-                        Metric::Success => 100.0 * f64::from(p.success_rate),
-                        Metric::Return => f64::from(p.mean_return),
-                    };
-                    (p.env_steps as f64, value)
-                })
-                .collect(),
-        };
-        groups.entry((env, algo)).or_default().push(curve);
+    let groups = runs::group(runs::find(&args.dirs)?);
+    let mut curves: Vec<(String, Vec<Curve>)> = Vec::new();
+    for group in &groups {
+        let mut of_group = Vec::new();
+        for run in &group.runs {
+            let curve: Curve = match &args.column {
+                Some(name) => {
+                    read_eval_columns(&run.dir, &[&format!("eval/{}", name.trim_start_matches("eval/"))])?
+                        .into_iter()
+                        .map(|(steps, v)| (steps as f64, f64::from(v[0])))
+                        .collect()
+                }
+                None => run
+                    .curve
+                    .iter()
+                    .map(|p| {
+                        let value = match args.metric {
+                            Metric::Success => 100.0 * f64::from(p.success_rate),
+                            Metric::Return => f64::from(p.mean_return),
+                        };
+                        (p.env_steps as f64, value)
+                    })
+                    .collect(),
+            };
+            of_group.push(curve);
+        }
+        let seeds = group.runs.len();
+        let mut label =
+            format!("{} {} ({seeds} seed{})", group.env, group.label, if seeds == 1 { "" } else { "s" });
+        if let Some(note) = group.length_note() {
+            eprintln!("{} {}: {note}; the curve stops where the shortest does", group.env, group.label);
+            label.push_str(", cut at the shortest");
+        }
+        curves.push((label, of_group));
     }
     let axis = match &args.column {
         Some(name) => Axis::Free(format!("evaluation {}", name.trim_start_matches("eval/"))),
@@ -140,15 +158,9 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
         Axis::Percent => (0.0, 100.0),
         Axis::Free(_) => (f64::NEG_INFINITY, f64::INFINITY),
     };
-    let bands: Vec<Band> = groups
-        .iter()
-        .map(|((env, algo), curves)| {
-            let seeds = curves.len();
-            band(format!("{env} {algo} ({seeds} seed{})", if seeds == 1 { "" } else { "s" }), curves, range)
-        })
-        .collect();
+    let bands: Vec<Band> = curves.into_iter().map(|(label, c)| band(label, &c, range)).collect();
     let envs: Vec<&str> = {
-        let mut e: Vec<&str> = groups.keys().map(|(env, _)| env.as_str()).collect();
+        let mut e: Vec<&str> = groups.iter().map(|g| g.env.as_str()).collect();
         e.dedup();
         e
     };
@@ -168,7 +180,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
         args.out.display(),
         bands.len(),
         if bands.len() == 1 { "" } else { "s" },
-        summaries.len()
+        groups.iter().map(|g| g.runs.len()).sum::<usize>()
     );
     Ok(())
 }

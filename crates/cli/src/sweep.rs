@@ -1,14 +1,18 @@
 //! `evagen sweep plan|run|slurm`: a sweep file's runs by index (see `evagen::sweep`).
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use evagen::run::Status;
 use evagen::sweep::{Planned, Progress, SlurmOptions, Sweep, slurm_script};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
 
-use crate::train::{interactive, print_outcome};
+use crate::signals;
+use crate::train::{exit_code, interactive, print_outcome};
 
 /// What `evagen sweep` does.
 #[derive(Subcommand)]
@@ -46,6 +50,10 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Replace runs whose directories hold other settings than the sweep's: each is moved aside
+    /// to `<dir>.replaced<k>` (nothing is deleted) and started afresh.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Arguments of `evagen sweep slurm`.
@@ -62,6 +70,10 @@ pub struct SlurmArgs {
     /// CPUs per task (set the sweep's `threads` to match).
     #[arg(long, default_value_t = 1)]
     cpus: usize,
+    /// Seconds before the time limit at which SLURM sends SIGTERM: the run checkpoints and the
+    /// task requeues itself to resume (`--signal=B:TERM@SECONDS`).
+    #[arg(long, default_value_t = 300)]
+    signal_before: u32,
     /// Where to write the script (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -73,7 +85,7 @@ pub fn run(command: &SweepCommand) -> Result<std::process::ExitCode> {
         SweepCommand::Plan(args) => plan(args).map(|()| std::process::ExitCode::SUCCESS),
         SweepCommand::Run(args) => match (args.index, args.workers) {
             (Some(index), None) => run_index(args, index),
-            (None, Some(workers)) => pool(args, workers).map(|()| std::process::ExitCode::SUCCESS),
+            (None, Some(workers)) => pool(args, workers),
             _ => bail!("give --index I (one run) or --workers N (all of them)"),
         },
         SweepCommand::Slurm(args) => slurm(args).map(|()| std::process::ExitCode::SUCCESS),
@@ -114,22 +126,28 @@ fn write_plan(args: &PlanArgs, out: &mut impl std::io::Write) -> Result<()> {
     }
     for p in &plan {
         let c = &p.config;
+        let progress = p.progress()?;
+        let differs = match &progress {
+            Progress::Differs(keys) => keys.clone(),
+            _ => Vec::new(),
+        };
         if args.json {
             let row = serde_json::json!({
                 "index": p.index, "env": c.env, "algo": c.label(), "seed": c.seed,
-                "steps": c.steps, "progress": p.progress().name(), "dir": p.dir,
+                "steps": c.steps, "progress": progress.name(), "dir": p.dir, "differs": differs,
             });
             writeln!(out, "{row}")?;
         } else {
             writeln!(
                 out,
-                "{:>5}  {:<22} {:<16} seed {:<3} {:<9} {}",
+                "{:>5}  {:<22} {:<16} seed {:<3} {:<9} {}{}",
                 p.index,
                 c.env,
                 c.label(),
                 c.seed,
-                p.progress().name(),
-                p.dir.display()
+                progress.name(),
+                p.dir.display(),
+                if differs.is_empty() { String::new() } else { format!("  ({})", differs.join("; ")) }
             )?;
         }
     }
@@ -146,11 +164,11 @@ fn run_index(args: &RunArgs, index: usize) -> Result<std::process::ExitCode> {
         c.env,
         c.label(),
         c.seed,
-        planned.progress().name()
+        planned.progress()?.name()
     );
-    let (opts, mut bar) = interactive(args.quiet)?;
+    let (opts, mut bar, interrupt) = interactive(args.quiet)?;
     let outcome = planned
-        .execute(&opts, &mut bar)
+        .execute(&opts, &mut bar, args.force)
         .with_context(|| format!("run {index} of {}", args.file.display()))?;
     bar.clear();
     Ok(match outcome {
@@ -160,37 +178,63 @@ fn run_index(args: &RunArgs, index: usize) -> Result<std::process::ExitCode> {
         }
         Some(o) => {
             print_outcome(&o);
-            match o.summary.status {
-                Status::Completed => std::process::ExitCode::SUCCESS,
-                Status::Interrupted => std::process::ExitCode::from(130),
-            }
+            exit_code(o.summary.status, &interrupt)
         }
     })
 }
 
-/// Every run that is not completed, `workers` child processes at a time, in index order. A run
-/// that ends interrupted (Ctrl-C: exit status 130, its checkpoint written) stops the pool from
-/// starting more; the others finish, and the next `sweep run` resumes.
-fn pool(args: &RunArgs, workers: usize) -> Result<()> {
+/// Every run that is not completed, `workers` child processes at a time, in index order. The
+/// children run in their own process group, so a terminal's Ctrl-C reaches this process only:
+/// it forwards every SIGINT and SIGTERM it gets to the running children, starts no more runs,
+/// waits until each has written its checkpoint and exited, and exits with 128 + the signal, so
+/// that a restart right after resumes them. A run that fails stops nothing; the others finish.
+fn pool(args: &RunArgs, workers: usize) -> Result<std::process::ExitCode> {
     anyhow::ensure!(workers >= 1, "--workers must be at least 1");
     let sweep = read(&args.file)?;
-    let todo: Vec<Planned> =
-        sweep.plan()?.into_iter().filter(|p| p.progress() != Progress::Completed).collect();
+    let mut todo = Vec::new();
+    let mut differ = Vec::new();
+    for p in sweep.plan()? {
+        match p.progress()? {
+            Progress::Completed => {}
+            Progress::Differs(keys) if !args.force => differ.push(p.differs_error(&keys).to_string()),
+            _ => todo.push(p),
+        }
+    }
+    if !differ.is_empty() {
+        bail!("{} runs of the sweep differ from their directories:\n{}", differ.len(), differ.join("\n"));
+    }
     eprintln!("sweep `{}`: {} of {} runs to do, {workers} at a time", sweep.name, todo.len(), sweep.len());
     let exe = std::env::current_exe().context("locating the evagen executable")?;
+    let children: Arc<Mutex<Vec<u32>>> = Arc::default();
+    let forward_to = children.clone();
+    let interrupt = signals::install(move |signal, first| {
+        let pids = forward_to.lock().expect("the pid list").clone();
+        eprintln!(
+            "\n{}: passed to the {} running run{}{}",
+            signals::name(signal),
+            pids.len(),
+            if pids.len() == 1 { "" } else { "s" },
+            if first { "; waiting for their checkpoints (no new runs start)" } else { "" }
+        );
+        for pid in pids {
+            let sig = Signal::try_from(signal).unwrap_or(Signal::SIGTERM);
+            let _ = kill(Pid::from_raw(pid as i32), sig);
+        }
+    })?;
     let mut queue = todo.iter();
     let mut running: Vec<(usize, std::process::Child)> = Vec::new();
     let mut failed = Vec::new();
-    let mut interrupted = false;
     loop {
-        while !interrupted && running.len() < workers {
+        while !interrupt.requested() && running.len() < workers {
             let Some(p) = queue.next() else { break };
-            let child = Command::new(&exe)
-                .args(["sweep", "run"])
-                .arg(&args.file)
-                .args(["--index", &p.index.to_string(), "--quiet"])
-                .spawn()
-                .with_context(|| format!("starting run {}", p.index))?;
+            let mut command = Command::new(&exe);
+            command.args(["sweep", "run"]).arg(&args.file).args(["--index", &p.index.to_string(), "--quiet"]);
+            if args.force {
+                command.arg("--force");
+            }
+            let child =
+                command.process_group(0).spawn().with_context(|| format!("starting run {}", p.index))?;
+            children.lock().expect("the pid list").push(child.id());
             eprintln!(
                 "started run {} ({} {} seed {})",
                 p.index,
@@ -208,11 +252,10 @@ fn pool(args: &RunArgs, workers: usize) -> Result<()> {
         while k < running.len() {
             match running[k].1.try_wait().context("waiting for a run")? {
                 Some(status) => {
-                    let (index, _) = running.swap_remove(k);
+                    let (index, child) = running.swap_remove(k);
+                    children.lock().expect("the pid list").retain(|&p| p != child.id());
                     eprintln!("run {index} ended: {status}");
-                    if status.code() == Some(130) {
-                        interrupted = true;
-                    } else if !status.success() {
+                    if !status.success() && !matches!(status.code(), Some(130 | 143)) {
                         failed.push(index);
                     }
                 }
@@ -222,22 +265,37 @@ fn pool(args: &RunArgs, workers: usize) -> Result<()> {
     }
     if !failed.is_empty() {
         failed.sort_unstable();
-        bail!("runs {failed:?} failed; `evagen sweep run {} --index I` reruns one", args.file.display());
-    }
-    if interrupted {
         bail!(
-            "interrupted; `evagen sweep run {} --workers {workers}` resumes the sweep",
+            "runs {} failed; `evagen sweep run {} --index I` reruns one",
+            list(&failed),
             args.file.display()
         );
     }
-    Ok(())
+    if interrupt.requested() {
+        eprintln!(
+            "interrupted: every started run wrote its checkpoint; `evagen sweep run {} --workers {workers}` resumes the sweep",
+            args.file.display()
+        );
+        return Ok(std::process::ExitCode::from(interrupt.exit_code()));
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// `1, 4, 7`.
+fn list(indices: &[usize]) -> String {
+    indices.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")
 }
 
 fn slurm(args: &SlurmArgs) -> Result<()> {
     let sweep = read(&args.file)?;
     let workdir = std::env::current_dir().context("reading the working directory")?;
     let exe = std::env::current_exe().context("locating the evagen executable")?;
-    let opts = SlurmOptions { partition: args.partition.clone(), time: args.time.clone(), cpus: args.cpus };
+    let opts = SlurmOptions {
+        partition: args.partition.clone(),
+        time: args.time.clone(),
+        cpus: args.cpus,
+        signal_before: args.signal_before,
+    };
     let script = slurm_script(&sweep, &args.file, &workdir, &exe, &opts);
     // SLURM opens each task's log before the task runs: its directory must exist.
     std::fs::create_dir_all(&sweep.out).with_context(|| format!("creating {}", sweep.out.display()))?;

@@ -9,12 +9,15 @@
 //! cells; its module `write` writes them and `paper` reads the paper's numbers.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use evagen::run::{auc, read_eval_columns, read_eval_curve};
-use evagen::sweep::Sweep;
+use evagen::EvalPolicy;
+use evagen::error::Error;
+use evagen::run::{EvalOptions, auc, evaluate, read_eval_columns, read_eval_curve};
+use evagen::sweep::{Planned, Progress, Sweep, progress_of};
 
+mod marl;
 mod paper;
 mod write;
 
@@ -100,102 +103,162 @@ fn suite(env: &str) -> (&'static str, [Metric; 2]) {
     }
 }
 
-/// Whether the run in `dir` finished its `budget` (its summary says completed): a run still
-/// going, interrupted or from a smaller budget is not a table entry.
-fn completed(dir: &std::path::Path, budget: u64) -> bool {
-    let summary = std::fs::read_to_string(dir.join("summary.json")).ok();
-    let summary = summary.and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-    summary
-        .is_some_and(|s| s["status"] == "completed" && s["env_steps"].as_u64().is_some_and(|n| n >= budget))
+/// One (env, method) cell: per seed found, its evaluated env steps at the budget, the two
+/// metrics there and (with `--json`) its marl-eval entry.
+pub(super) struct Cell {
+    pub(super) seeds: Vec<(u64, u64, [f64; 2])>,
+    pub(super) marl_eval: Vec<(u64, serde_json::Value)>,
 }
 
-/// One (env, method) cell: per seed found, its final env steps and the two metrics.
-struct Cell {
-    seeds: Vec<(u64, u64, [f64; 2])>,
+/// The evaluation of the run in `dir` at the sweep's `budget`: the first row at or past it,
+/// which must lie within one rollout batch (`batch` env steps) of it — the final evaluation of
+/// a run of that budget, or the interval evaluation where a longer run crossed it. A run
+/// evaluated only further on has no value at the budget: an error that says so.
+fn row_at_budget(dir: &Path, budget: u64, batch: u64) -> Result<u64> {
+    let curve = read_eval_curve(dir)?;
+    match curve.iter().find(|p| p.env_steps >= budget) {
+        Some(p) if p.env_steps < budget + batch => Ok(p.env_steps),
+        _ => bail!(
+            "{} has no evaluation at the sweep's budget of {budget} env steps (evaluated at {}); \
+             give the sweep a budget it was evaluated at",
+            dir.display(),
+            curve.iter().map(|p| p.env_steps.to_string()).collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
+/// The value of metric `m` for the run in `dir` at the budget: the eval row at `at` (greedy),
+/// or `sampled`'s evaluation of the checkpoint there; AUC from the greedy curve cut at `budget`.
+fn metric_value(dir: &Path, m: &Metric, at: u64, budget: u64, sampled: Option<&Sampled>) -> Result<f64> {
+    let x = match (m.source, sampled) {
+        (Source::Auc, _) => auc(&read_eval_curve(dir)?, budget),
+        (Source::Column(c), Some(e)) => f64::from(match c {
+            "eval/success_rate" => e.success_rate,
+            "eval/return" => e.mean_return,
+            _ => *c
+                .strip_prefix("eval/")
+                .and_then(|n| e.metrics.get(n))
+                .with_context(|| format!("{}: no metric `{c}`", dir.display()))?,
+        }),
+        (Source::Column(c), None) => {
+            let rows = read_eval_columns(dir, &[c])?;
+            let row = rows.iter().find(|(s, _)| *s == at).expect("the row at the budget exists");
+            f64::from(row.1[0])
+        }
+    };
+    Ok(x * m.scale)
+}
+
+/// The run in `dir` evaluated with sampled actions at `at` env steps: its checkpoint there
+/// evaluated now, or without that checkpoint (an archive) the final sampled evaluation its
+/// summary recorded at that step.
+fn sampled_at(dir: &Path, at: u64) -> Result<Sampled> {
+    if evagen::run::checkpoint_at(dir, Some(at)).is_ok() {
+        let opts =
+            EvalOptions { policy: Some(EvalPolicy::Sample), checkpoint: Some(at), ..Default::default() };
+        let (_, _, e) = evaluate(dir, &opts).with_context(|| format!("evaluating {}", dir.display()))?;
+        return Ok(Sampled {
+            success_rate: e.success_rate,
+            mean_return: e.mean_return,
+            metrics: e.metrics.into_iter().collect(),
+        });
+    }
+    match evagen::run::final_sampled_eval(dir)? {
+        Some(e) if e.env_steps == at => {
+            Ok(Sampled { success_rate: e.success_rate, mean_return: e.mean_return, metrics: e.metrics })
+        }
+        _ => bail!(
+            "{}: no checkpoint at {at} env steps to evaluate with sampled actions, and no final sampled evaluation there in its summary",
+            dir.display()
+        ),
+    }
+}
+
+/// A sampled-action evaluation's values.
+struct Sampled {
+    success_rate: f32,
+    mean_return: f32,
+    metrics: BTreeMap<String, f32>,
 }
 
 fn read_cell(
-    dir_of: impl Fn(u64) -> PathBuf,
-    seeds: &[u64],
+    planned: &[&Planned],
+    roots: &[PathBuf],
+    out: &Path,
     metrics: &[Metric; 2],
     budget: u64,
     sampled: bool,
+    json: Option<&[(&'static str, &'static str)]>,
 ) -> Result<Cell> {
-    let mut found = Vec::new();
-    for &seed in seeds {
-        let dir = dir_of(seed);
-        if !completed(&dir, budget) {
-            continue;
+    let mut cell = Cell { seeds: Vec::new(), marl_eval: Vec::new() };
+    for p in planned {
+        let relative = p.dir.strip_prefix(out).unwrap_or(&p.dir);
+        let dirs: Vec<PathBuf> = roots.iter().map(|r| r.join(relative)).collect();
+        let dir = dirs.iter().find(|d| d.join("config.toml").is_file()).unwrap_or(&dirs[0]);
+        match progress_of(dir, &p.config)? {
+            Progress::Completed => {}
+            Progress::Differs(keys) => {
+                return Err(Error::RunDiffers { dir: dir.clone(), keys }).with_context(|| {
+                    format!("the runs under {} are not all of this sweep as it stands", roots_text(roots))
+                });
+            }
+            Progress::Started | Progress::New => continue,
         }
-        let evaluation = if sampled {
-            let opts =
-                evagen::run::EvalOptions { policy: Some(evagen::EvalPolicy::Sample), ..Default::default() };
-            Some(
-                evagen::run::evaluate(&dir, &opts)
-                    .with_context(|| format!("evaluating {}", dir.display()))?,
-            )
-        } else {
-            None
-        };
+        let at = row_at_budget(dir, budget, p.config.batch_steps())?;
+        let evaluation = if sampled { Some(sampled_at(dir, at)?) } else { None };
         let mut values = [0.0; 2];
-        let mut steps = 0;
         for (v, m) in values.iter_mut().zip(metrics) {
-            let (at, x) = match (m.source, &evaluation) {
-                (Source::Column(c), Some((at, _, e))) => {
-                    let x = match c {
-                        "eval/success_rate" => e.success_rate,
-                        "eval/return" => e.mean_return,
-                        _ => e
-                            .metrics
-                            .iter()
-                            .find(|(n, _)| c.strip_prefix("eval/") == Some(n))
-                            .map_or(f32::NAN, |m| m.1),
-                    };
-                    (*at, f64::from(x))
-                }
-                (Source::Column(c), None) => {
-                    let rows = read_eval_columns(&dir, &[c])?;
-                    let (at, v) = rows.last().with_context(|| format!("{}: no evaluation", dir.display()))?;
-                    (*at, f64::from(v[0]))
-                }
-                (Source::Auc, _) => {
-                    let curve = read_eval_curve(&dir)?;
-                    (curve.last().map_or(0, |p| p.env_steps), auc(&curve, budget))
-                }
-            };
-            steps = at;
-            *v = x * m.scale;
+            *v = metric_value(dir, m, at, budget, evaluation.as_ref())?;
         }
-        found.push((seed, steps, values));
+        cell.seeds.push((p.config.seed, at, values));
+        if let Some(names) = json {
+            cell.marl_eval.push((p.config.seed, marl::run_entry(dir, names, at)?));
+        }
     }
-    Ok(Cell { seeds: found })
+    Ok(cell)
+}
+
+fn roots_text(roots: &[PathBuf]) -> String {
+    roots.iter().map(|r| r.display().to_string()).collect::<Vec<_>>().join(", ")
 }
 
 /// Runs `evagen table`.
 pub fn run(args: &TableArgs) -> Result<()> {
     let sweep = Sweep::read(&args.file).with_context(|| format!("reading sweep {}", args.file.display()))?;
     let roots = if args.runs.is_empty() { vec![sweep.out.clone()] } else { args.runs.clone() };
+    for root in &roots {
+        if !root.is_dir() {
+            bail!(
+                "{}: no such directory of runs ({}); run the sweep first (`evagen sweep run {}`) or point --runs at its archive",
+                root.display(),
+                if args.runs.is_empty() { "the sweep's `out`" } else { "--runs" },
+                args.file.display()
+            );
+        }
+    }
     let sampled = match args.protocol.as_str() {
         "greedy" => false,
         "sampled" => true,
         other => bail!("--protocol must be greedy or sampled, not `{other}`"),
     };
     let plan = sweep.plan()?;
-    let algos: Vec<String> = sweep.algos.iter().map(|a| a.algo.clone()).collect();
+    let algos: Vec<String> =
+        (0..sweep.algos.len()).map(|a| plan[a * sweep.seeds.len()].config.label()).collect();
     let mut cells: BTreeMap<(usize, usize), Cell> = BTreeMap::new();
-    let per_env = sweep.algos.len() * sweep.seeds.len();
+    let (per_env, seeds) = (sweep.algos.len() * sweep.seeds.len(), sweep.seeds.len());
     for (e, env) in sweep.envs.iter().enumerate() {
         let (_, metrics) = suite(env);
+        let json = args.json.as_ref().map(|_| marl::metrics(env));
         for a in 0..algos.len() {
-            let first = &plan[e * per_env + a * sweep.seeds.len()];
-            let relative = first.dir.strip_prefix(&sweep.out).unwrap_or(&first.dir).to_path_buf();
-            let seed_dir = |seed: u64| {
-                let dirs: Vec<PathBuf> =
-                    roots.iter().map(|r| r.join(relative.with_file_name(format!("seed{seed}")))).collect();
-                dirs.iter().find(|d| d.join("summary.json").exists()).unwrap_or(&dirs[0]).clone()
-            };
-            cells.insert((e, a), read_cell(seed_dir, &sweep.seeds, &metrics, sweep.steps, sampled)?);
+            let first = e * per_env + a * seeds;
+            let planned: Vec<&Planned> = plan[first..first + seeds].iter().collect();
+            let cell = read_cell(&planned, &roots, &sweep.out, &metrics, sweep.steps, sampled, json)?;
+            cells.insert((e, a), cell);
         }
+    }
+    let found: usize = cells.values().map(|c| c.seeds.len()).sum();
+    if found == 0 {
+        eprintln!("no run of the sweep has reached its budget under {} yet", roots_text(&roots));
     }
     let paper = args.paper.as_deref().map(Paper::read).transpose()?;
     let table = Filled { sweep: &sweep, algos, cells, ci: args.ci, protocol: &args.protocol, paper };

@@ -1,14 +1,14 @@
 //! `evagen train`, `evagen eval` and `evagen bench train`: thin fronts over `evagen::run`.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use evagen::run::{self, Observer, Progress, RunOptions, Status};
 use evagen::{Config, EvalPolicy};
 use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::signals::{self, Interrupt};
 
 /// Options shared by `train` and `bench train` that resolve a config.
 #[derive(Args)]
@@ -36,8 +36,24 @@ pub struct ConfigArgs {
 }
 
 impl ConfigArgs {
-    /// Defaults ← `--config` ← `--set` ← the named flags.
+    /// Whether any option that shapes the config was given.
+    fn given(&self) -> bool {
+        self.env.is_some() || self.algo.is_some() || !self.config.is_empty() || !self.set.is_empty()
+    }
+
+    /// Defaults ← `--config` ← `--set` ← the named flags; a key given both as a flag and as
+    /// `--set` is refused (the flag would win without a word).
     fn resolve(&self) -> Result<Config> {
+        for (flag, given) in [
+            ("env", self.env.is_some()),
+            ("algo", self.algo.is_some()),
+            ("seed", self.seed.is_some()),
+            ("steps", self.steps.is_some()),
+        ] {
+            if given && self.set.iter().any(|s| s.split('=').next().map(str::trim) == Some(flag)) {
+                bail!("--{flag} and --set {flag}=… both given: give it once");
+            }
+        }
         let mut sets = self.set.clone();
         if let Some(env) = &self.env {
             sets.push(format!("env=\"{env}\""));
@@ -197,20 +213,12 @@ pub fn run_config(args: &ConfigCmdArgs) -> Result<()> {
     Ok(())
 }
 
-/// The options of a run started from the command line (Ctrl-C asks for a checkpoint, a second
-/// one quits) and its progress display.
-pub(crate) fn interactive(quiet: bool) -> Result<(RunOptions, Bar)> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("\ninterrupt: writing a checkpoint after this iteration (Ctrl-C again to quit now)");
-    })
-    .context("installing the Ctrl-C handler")?;
+/// The options of a run started from the command line (SIGINT or SIGTERM asks for a checkpoint,
+/// [`crate::signals`]), its progress display and the signal handle that gives its exit code.
+pub(crate) fn interactive(quiet: bool) -> Result<(RunOptions, Bar, Interrupt)> {
+    let interrupt = signals::for_a_run()?;
     let command = std::env::args().map(|a| run::shell_quoted(&a)).collect::<Vec<_>>().join(" ");
-    Ok((RunOptions { command, stop }, Bar::new(quiet)))
+    Ok((RunOptions { command, stop: interrupt.stop.clone() }, Bar::new(quiet), interrupt))
 }
 
 /// Prints how a run ended and where it is.
@@ -226,9 +234,18 @@ pub(crate) fn print_outcome(outcome: &run::RunOutcome) {
     println!("run directory: {}", outcome.dir.display());
 }
 
-/// Runs `evagen train`; returns how the run ended.
-pub fn run_train(args: &TrainArgs) -> Result<Status> {
-    let (opts, mut bar) = interactive(args.quiet)?;
+/// Runs `evagen train`; returns its exit status: 0 completed, 128 + the signal that stopped it.
+pub fn run_train(args: &TrainArgs) -> Result<std::process::ExitCode> {
+    if args.checkpoint.is_some() && args.resume.is_none() {
+        bail!("--checkpoint STEP picks the checkpoint a --resume continues from: give --resume DIR too");
+    }
+    if args.resume.is_none() && !args.config.given() {
+        bail!(
+            "nothing to train: give --env and --algo (or --config FILE), or --resume DIR \
+             (`evagen train --help`; the README's first command is an example)"
+        );
+    }
+    let (opts, mut bar, interrupt) = interactive(args.quiet)?;
     let outcome = match &args.resume {
         Some(dir) => match args.checkpoint {
             Some(step) => run::resume_from(dir, args.config.steps, step, &opts, &mut bar),
@@ -239,7 +256,15 @@ pub fn run_train(args: &TrainArgs) -> Result<Status> {
     };
     bar.clear();
     print_outcome(&outcome);
-    Ok(outcome.summary.status)
+    Ok(exit_code(outcome.summary.status, &interrupt))
+}
+
+/// The exit status of a run that ended with `status`: 0, or 128 + the signal that stopped it.
+pub(crate) fn exit_code(status: Status, interrupt: &Interrupt) -> std::process::ExitCode {
+    match status {
+        Status::Completed => std::process::ExitCode::SUCCESS,
+        Status::Interrupted => std::process::ExitCode::from(interrupt.exit_code()),
+    }
 }
 
 /// Arguments of `evagen eval`.
@@ -318,6 +343,9 @@ pub struct BenchTrainArgs {
 
 /// Runs `evagen bench train`.
 pub fn run_bench_train(args: &BenchTrainArgs) -> Result<()> {
+    if args.iterations == 0 {
+        bail!("--iterations must be at least 1 (the timed iterations after one warm-up)");
+    }
     let r = run::bench(args.config.resolve()?, args.iterations)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
@@ -380,6 +408,31 @@ mod tests {
     }
 
     use super::*;
+
+    /// Every path of this repository that `config --defaults` cites (a word starting with one
+    /// of its top-level folders) exists.
+    #[test]
+    fn documented_defaults_cite_only_paths_that_exist() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let text = documented_defaults();
+        let words = text.split(|c: char| c.is_whitespace() || "`(),;".contains(c));
+        let cited: Vec<&str> = words
+            .filter(|w| {
+                ["configs/", "docs/", "results/", "scripts/", "crates/", "shared/"]
+                    .iter()
+                    .any(|d| w.starts_with(d))
+            })
+            .map(|w| w.trim_end_matches(['.', ':']))
+            .collect();
+        assert!(cited.len() >= 3, "{cited:?}");
+        for path in cited {
+            let path = path.split('§').next().unwrap_or(path).trim_end();
+            assert!(
+                root.join(path).exists(),
+                "`config --defaults` cites {path}, which this repository lacks"
+            );
+        }
+    }
 
     #[test]
     fn arguments_are_quoted_only_where_a_shell_needs_it() {

@@ -45,3 +45,81 @@ fn sigint_checkpoints_exits_130_and_the_run_resumes() {
     assert!(summary.contains("--resume"), "the summary names the resume that finished the run: {summary}");
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+/// Waits until every one of `files` has at least `rows` lines.
+fn wait_for_rows(files: &[std::path::PathBuf], rows: usize) {
+    let start = Instant::now();
+    let count = |p: &Path| std::fs::read_to_string(p).map_or(0, |t| t.lines().count());
+    while files.iter().any(|f| count(f) < rows) {
+        assert!(start.elapsed() < Duration::from_secs(120), "no training progress");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn signal(pid: u32, name: &str) {
+    let kill = Command::new("sh").args(["-c", &format!("kill -{name} {pid}")]).status().expect("sh runs");
+    assert!(kill.success());
+}
+
+/// SIGTERM (SLURM's, Kubernetes', `timeout`'s) is Ctrl-C: a checkpoint, then exit 143.
+#[test]
+fn sigterm_checkpoints_and_exits_143() {
+    let out = std::env::temp_dir().join(format!("evagen-cli-sigterm-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_evagen"))
+        .args(["train", "--env", "pass/CRB", "--steps", "100000000", "--quiet", "--set", "n_envs=4"])
+        .args(["--set", "rollout_len=25", "--set", "ppo.epochs=1", "--out"])
+        .arg(&out)
+        .spawn()
+        .expect("evagen starts");
+    let dir = out.join("pass/CRB/mappo/seed0");
+    wait_for_rows(&[dir.join("train.csv")], 3);
+    signal(child.id(), "TERM");
+    signal(child.id(), "TERM"); // a repeated SIGTERM does not cut the checkpoint short
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    let summary = std::fs::read_to_string(dir.join("summary.json")).expect("a summary");
+    assert!(summary.contains("\"status\": \"interrupted\""), "{summary}");
+    let done: u64 =
+        serde_json::from_str::<serde_json::Value>(&summary).unwrap()["env_steps"].as_u64().unwrap();
+    assert!(dir.join(format!("checkpoints/step{done:012}.ckpt")).is_file(), "a checkpoint where it stopped");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+/// SIGINT to `sweep run --workers` alone: the pool passes it to its children, waits for their
+/// checkpoints, and only then exits 130; a restart right after resumes them (no lock held), and
+/// SIGTERM ends it the same way with 143.
+#[test]
+fn a_sweep_pool_forwards_signals_and_waits_for_its_runs() {
+    let dir = std::env::temp_dir().join(format!("evagen-cli-pool-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let sweep = "name = \"long\"\nsteps = 100000000\nseeds = [0, 1]\nenvs = [\"pass/CRB\"]\nout = \"runs\"\n\
+                 set = [\"n_envs=4\", \"rollout_len=25\", \"ppo.epochs=1\"]\n[[algos]]\nalgo = \"mappo\"\n";
+    std::fs::write(dir.join("long.toml"), sweep).unwrap();
+    let runs: Vec<_> = (0..2).map(|s| dir.join(format!("runs/pass/CRB/mappo/seed{s}"))).collect();
+    let pool = || {
+        Command::new(env!("CARGO_BIN_EXE_evagen"))
+            .args(["sweep", "run", "long.toml", "--workers", "2"])
+            .current_dir(&dir)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("evagen starts")
+    };
+    let rows = |p: &Path| std::fs::read_to_string(p).map_or(0, |t| t.lines().count());
+    let mut parent = pool();
+    wait_for_rows(&runs.iter().map(|r| r.join("train.csv")).collect::<Vec<_>>(), 3);
+    signal(parent.id(), "INT");
+    assert_eq!(parent.wait().unwrap().code(), Some(130));
+    for run in &runs {
+        let summary = std::fs::read_to_string(run.join("summary.json")).expect("the child finished first");
+        assert!(summary.contains("\"status\": \"interrupted\""), "{summary}");
+    }
+    let before = rows(&runs[0].join("train.csv"));
+    let mut again = pool();
+    wait_for_rows(&runs.iter().map(|r| r.join("train.csv")).collect::<Vec<_>>(), before + 3);
+    signal(again.id(), "TERM");
+    assert_eq!(again.wait().unwrap().code(), Some(143));
+    let meta = std::fs::read_to_string(runs[0].join("meta.json")).unwrap();
+    assert!(meta.contains("\"from_env_steps\""), "resumed, not restarted: {meta}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

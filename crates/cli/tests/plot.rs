@@ -4,18 +4,17 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod common;
+
 /// A run directory with a summary and an evaluation curve of success rates `sr`, every 100 k.
 fn fixture_run(dir: &Path, algo: &str, seed: u64, sr: &[f32]) {
-    std::fs::create_dir_all(dir).unwrap();
-    let summary = format!(
-        r#"{{"env": "pass/PFS", "algo": "{algo}", "seed": {seed}, "status": "completed", "env_steps": 1000000}}"#
-    );
-    std::fs::write(dir.join("summary.json"), summary).unwrap();
-    let mut csv = String::from("env_steps,eval/episodes,eval/success_rate,eval/return,eval/length\n");
-    for (k, s) in sr.iter().enumerate() {
-        csv += &format!("{},32,{s},{},30\n", k * 100_000, 100.0 * s);
-    }
-    std::fs::write(dir.join("eval.csv"), csv).unwrap();
+    let rows: Vec<(u64, f64, f64)> = sr
+        .iter()
+        .enumerate()
+        .map(|(k, s)| (k as u64 * 100_000, f64::from(*s), 100.0 * f64::from(*s)))
+        .collect();
+    let (algo, seed) = (format!("algo=\"{algo}\""), format!("seed={seed}"));
+    common::fixture_run(dir, &["env=\"pass/PFS\"", &algo, &seed, "steps=1000000"], Some("completed"), &rows);
 }
 
 fn plot(args: &[&str]) -> Output {

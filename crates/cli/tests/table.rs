@@ -4,17 +4,23 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A finished (or, with `status`, another) run with an `eval.csv` of (env steps, SR, return).
+mod common;
+
+/// A run of the fixture sweep (`env`, `algo`, `seed`) with its summary's `status` and an
+/// `eval.csv` of (env steps, SR, return).
 fn fixture_run(dir: &Path, status: &str, rows: &[(u64, f64, f64)]) {
-    std::fs::create_dir_all(dir).unwrap();
-    let mut csv = String::from("env_steps,eval/episodes,eval/success_rate,eval/return,eval/length\n");
-    for (steps, sr, ret) in rows {
-        csv.push_str(&format!("{steps},2,{sr},{ret},100\n"));
-    }
-    std::fs::write(dir.join("eval.csv"), csv).unwrap();
-    let steps = rows.last().unwrap().0;
-    std::fs::write(dir.join("summary.json"), format!("{{\"status\": \"{status}\", \"env_steps\": {steps}}}"))
-        .unwrap();
+    let parts: Vec<&str> = dir.iter().rev().take(4).map(|p| p.to_str().unwrap()).collect();
+    let (seed, algo, env) = (&parts[0][4..], parts[1], format!("{}/{}", parts[3], parts[2]));
+    let sets = [
+        format!("env=\"{env}\""),
+        format!("algo=\"{algo}\""),
+        format!("seed={seed}"),
+        "steps=1000".into(),
+        "n_envs=1".into(),
+        "rollout_len=100".into(),
+    ];
+    let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+    common::fixture_run(dir, &sets, Some(status), rows);
 }
 
 /// pass/CRB and 2m_vs_1z/CBC × MAPPO and EVA-Gen × seeds 0, 1 at 1000 env steps: MAPPO has every
@@ -92,8 +98,11 @@ fn the_table_fills_cells_by_hand_and_matches_its_golden_files() {
     table(&dir, &["--json", json_path.to_str().unwrap()]);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
-    assert_eq!(json["gridworld"]["pass/CRB"]["mappo"]["seed_1"]["absolute_metrics"]["SR %"][0], 50.0);
-    assert_eq!(json["combat"]["2m_vs_1z/CBC"]["mappo"]["seed_0"]["step_0"]["step_count"], 1000);
+    // Runs without a per-episode log export each evaluation's mean as its one value.
+    let seed1 = &json["gridworld"]["pass/CRB"]["mappo"]["seed_1"];
+    assert_eq!(seed1["absolute_metrics"]["success_rate"][0], 0.5);
+    assert_eq!(seed1["step_1"]["step_count"], 1000);
+    assert_eq!(json["combat"]["2m_vs_1z/CBC"]["mappo"]["seed_0"]["step_1"]["win_rate"][0], 0.25);
 
     // The paper's numbers beside ours (`--paper`); a malformed paper file is refused by line.
     let paper = "env,algo,primary,secondary\npass/CRB,mappo,80,41.5\n2m_vs_1z/CBC,eva-gen,55,\n";

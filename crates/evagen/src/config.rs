@@ -115,12 +115,20 @@ pub const RESUME_KEYS: [&str; 3] = ["steps", "eval_policy", "keep_checkpoints"];
 pub const EVAL_KEYS: [&str; 6] =
     ["eva.ddim_steps", "eva.belief", "eva.drop_prob", "eva.noise_std", "eva.bandwidth_bits", "eva.msg_bits"];
 
+/// The `[eva]` keys of the message channel, which CMiMC reads too.
+const CHANNEL_KEYS: [&str; 5] =
+    ["eva.msg_dim", "eva.msg_bits", "eva.bandwidth_bits", "eva.drop_prob", "eva.noise_std"];
+
 /// One experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
     /// Algorithm (a [`crate::recipe::RECIPES`] name).
     pub algo: String,
+    /// The run's name for its method (its run directory, summary, report rows and table
+    /// columns); empty: derived from the algorithm ([`Config::label`]). A sweep names two
+    /// settings of one algorithm apart with it.
+    pub label: String,
     /// Environment registry name, e.g. `pass/CRB`.
     pub env: String,
     /// Run seed: every random stream derives from it.
@@ -172,6 +180,7 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             algo: "mappo".into(),
+            label: String::new(),
             env: "pass/CRB".into(),
             seed: 0,
             steps: 2_000_000,
@@ -227,14 +236,19 @@ fn coerce(key: &str, value: Value, default: &Value) -> Result<Value, Error> {
         (_, v) => v,
     };
     if value.same_type(default) {
-        Ok(value)
-    } else {
-        Err(Error::InvalidValue {
-            key: key.to_string(),
-            value: value.to_string(),
-            reason: format!("expected a {}", default.type_str()),
-        })
+        return Ok(value);
     }
+    let digits = value.as_str().map(|s| s.strip_prefix('-').unwrap_or(s).replace('_', ""));
+    let reason = if default.is_integer()
+        && digits.is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+    {
+        format!("an integer out of range (at most {})", i64::MAX)
+    } else {
+        let kind = default.type_str();
+        let article = if kind.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" };
+        format!("expected {article} {kind}")
+    };
+    Err(Error::InvalidValue { key: key.to_string(), value: value.to_string(), reason })
 }
 
 /// The default value at dotted `key`, if the schema has it.
@@ -282,6 +296,22 @@ fn set_key(target: &mut toml::Table, defaults: &toml::Table, key: &str, value: V
     }
 }
 
+/// The first key of `merged` whose value alone fails to deserialise into the defaults, as an
+/// error naming it (a value of the right TOML type that the field refuses: a negative count, an
+/// unknown variant).
+fn culprit(merged: &toml::Table, defaults: &toml::Table) -> Option<Error> {
+    let mut keys = Vec::new();
+    leaf_keys(merged, "", &mut keys);
+    keys.into_iter().find_map(|key| {
+        let value = lookup(merged, &key)?.clone();
+        let mut one = defaults.clone();
+        set_key(&mut one, defaults, &key, value.clone()).ok()?;
+        let e = Value::Table(one).try_into::<Config>().err()?;
+        let reason = e.to_string().lines().next().unwrap_or_default().trim().to_string();
+        Some(Error::InvalidValue { key, value: value.to_string(), reason })
+    })
+}
+
 /// Parses the value of a `key=value` override: a TOML value, or else a bare string.
 fn parse_override_value(text: &str) -> Value {
     toml::from_str::<toml::Table>(&format!("v = {text}"))
@@ -308,12 +338,13 @@ impl Config {
         let mut table = table(self);
         for path in files {
             let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
+            let in_file = |e: Error| Error::InFile { path: path.clone(), error: Box::new(e) };
             let user: toml::Table = text.parse().map_err(|e: toml::de::Error| Error::Parse {
-                origin: path.display().to_string(),
+                origin: format!("config file {}", path.display()),
                 message: e.to_string(),
             })?;
             for (k, v) in user {
-                set_key(&mut table, &defaults, &k, v)?;
+                set_key(&mut table, &defaults, &k, v).map_err(in_file)?;
             }
         }
         for o in overrides {
@@ -324,11 +355,15 @@ impl Config {
             })?;
             set_key(&mut table, &defaults, key.trim(), parse_override_value(value.trim()))?;
         }
-        let config: Config = Value::Table(table).try_into().map_err(|e: toml::de::Error| Error::Parse {
-            origin: "the merged config".into(),
-            message: e.to_string(),
-        })?;
+        let config: Config = match Value::Table(table.clone()).try_into() {
+            Ok(c) => c,
+            Err(e) => {
+                return Err(culprit(&table, &defaults)
+                    .unwrap_or(Error::Parse { origin: "the config".into(), message: e.to_string() }));
+            }
+        };
         config.validate()?;
+        config.check_read(self)?;
         Ok(config)
     }
 
@@ -351,14 +386,17 @@ impl Config {
         Ok(if recipe.bonus == BonusKind::None { self.bonus } else { recipe.bonus })
     }
 
-    /// The run's name for its method: the algorithm, with `+mace` where the bonus is an
     /// The options of this run's environments beyond their registry name.
     pub fn env_options(&self) -> EnvOptions {
         EnvOptions { combat: self.combat }
     }
 
-    /// extension of a recipe that has none of its own (e.g. `mappo+mace`).
+    /// The run's name for its method: the `label` key if set, else the algorithm, with `+mace`
+    /// where the bonus is an extension of a recipe that has none of its own (e.g. `mappo+mace`).
     pub fn label(&self) -> String {
+        if !self.label.is_empty() {
+            return self.label.clone();
+        }
         match Recipe::by_name(&self.algo).map(|r| r.bonus) {
             Ok(BonusKind::None) if self.bonus == BonusKind::Mace => format!("{}+mace", self.algo),
             _ => self.algo.clone(),
@@ -384,6 +422,47 @@ impl Config {
                     .then(|| format!("{k}: {x} → {}", y.map_or("(absent)".into(), Value::to_string)))
             })
             .collect()
+    }
+
+    /// Refuses keys changed from `base` that this run never reads — `[eva]` on a run without
+    /// EVA-Gen (CMiMC reads its channel keys), `[mace]` without MACE's bonus, `[cmimc]` and
+    /// `[explaboff]` without those recipes, `[combat]` on an env of another suite — so that no
+    /// setting is ignored without a word.
+    fn check_read(&self, base: &Config) -> Result<(), Error> {
+        let recipe = Recipe::by_name(&self.algo)?;
+        let ext = recipe.extension;
+        let cmimc = ext == crate::recipe::ExtensionKind::Cmimc;
+        let combat_env = crate::envs::combat::preset_names().contains(&self.env);
+        for change in base.differences(self) {
+            let key = change.split(':').next().unwrap_or_default();
+            let table = key.split('.').next().unwrap_or_default();
+            let reader = match table {
+                "eva" if recipe.eva().is_none() && !(cmimc && CHANNEL_KEYS.contains(&key)) => {
+                    "the eva-gen recipes (cmimc: only the channel keys eva.msg_dim, eva.msg_bits, eva.bandwidth_bits, eva.drop_prob, eva.noise_std)"
+                }
+                "mace" if self.bonus()? != BonusKind::Mace => {
+                    "runs with MACE's bonus (algo mace, or bonus = \"mace\")"
+                }
+                "cmimc" if !cmimc => "the cmimc recipe",
+                "explaboff" if ext != crate::recipe::ExtensionKind::ExplabOff => "the explaboff recipe",
+                "combat" if !combat_env => "combat envs",
+                _ => continue,
+            };
+            return Err(Error::InvalidValue {
+                key: key.into(),
+                value: change.rsplit(" → ").next().unwrap_or_default().into(),
+                reason: format!(
+                    "only {reader} read it, and this run is {} on {}: it would be ignored",
+                    self.algo, self.env
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The value at dotted `key` (e.g. `ppo.lr`) as TOML text; empty for a key the config lacks.
+    pub fn value_of(&self, key: &str) -> String {
+        lookup(&table(self), key).map_or_else(String::new, Value::to_string)
     }
 
     /// Env steps per rollout: `n_envs × rollout_len`.
@@ -483,6 +562,14 @@ impl Config {
                 "ppo.minibatches",
                 p.minibatches,
                 &format!("must be at most the {units} sequences of a rollout"),
+            ));
+        }
+        let safe = |c: char| c.is_ascii_alphanumeric() || "-_.+".contains(c);
+        if !self.label.chars().all(safe) || self.label.starts_with('.') {
+            return Err(bad(
+                "label",
+                &self.label,
+                "a run label names a directory: letters, digits and - _ . + only, not starting with .",
             ));
         }
         crate::device::device(&self.device)?;

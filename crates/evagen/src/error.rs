@@ -36,13 +36,21 @@ pub enum Error {
     /// The environment could not be built.
     #[error(transparent)]
     Env(#[from] crate::envs::EnvError),
-    /// A config file that is not valid TOML or does not fit the schema.
-    #[error("cannot parse config {origin}: {message}")]
+    /// A file (a config, a log, a summary) that cannot be parsed.
+    #[error("cannot parse {origin}: {message}")]
     Parse {
         /// Where the text came from.
         origin: String,
         /// The parser's message.
         message: String,
+    },
+    /// An error in a config file.
+    #[error("config file {}: {error}", path.display())]
+    InFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong in it (not an error `source`, so that a chain printer does not repeat it).
+        error: Box<Error>,
     },
     /// A file-system operation failed.
     // The cause is part of the message and not an error `source`, so that a chain printer
@@ -91,12 +99,40 @@ pub enum Error {
     /// A run directory without what is needed.
     #[error("{0} is not a run directory (no config.toml or no checkpoint)")]
     NotARun(PathBuf),
+    /// A run directory that holds a run of other settings than the one asked for.
+    #[error(
+        "{} holds a run of other settings than this sweep's (the run's value → the sweep's: {}). To keep both, give the sweep another `out`; to replace it, `sweep run --force` moves it aside (to {}.replaced1) and starts afresh. (A budget alone never differs: a shorter run is resumed to the sweep's `steps`, a longer one counts cut there.)",
+        dir.display(), keys.join("; "), dir.display()
+    )]
+    RunDiffers {
+        /// The run directory.
+        dir: PathBuf,
+        /// The differing keys, `key: the run's value → the sweep's`.
+        keys: Vec<String>,
+    },
+    /// A run or command whose buffers would not fit this machine's memory.
+    #[error(
+        "{what} needs about {:.1} GiB of memory, and this machine has {:.1} GiB available ({:.1} GiB in all): make it smaller",
+        *needs as f64 / GIB, *available as f64 / GIB, *total as f64 / GIB
+    )]
+    TooLarge {
+        /// What would be allocated, with the sizes that make it large.
+        what: String,
+        /// Bytes it needs.
+        needs: u64,
+        /// Bytes available now.
+        available: u64,
+        /// Bytes of memory in all.
+        total: u64,
+    },
     /// Another process is training in the run directory.
     #[error(
         "{0} is in use by another evagen process (its lock file `.lock` is held); wait for it or stop it"
     )]
     RunLocked(PathBuf),
 }
+
+const GIB: f64 = (1u64 << 30) as f64;
 
 fn hint(suggestion: &Option<String>) -> String {
     suggestion.as_ref().map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default()

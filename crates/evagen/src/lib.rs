@@ -30,6 +30,7 @@ pub mod error;
 pub mod eva;
 pub mod explaboff;
 pub mod extension;
+pub mod memory;
 pub mod mi;
 pub mod model;
 pub mod nn;

@@ -20,9 +20,18 @@
 //! set = []
 //! ```
 //!
-//! Paths are relative to the working directory the sweep runs in (the repository root). Runs
-//! are ordered env, then algorithm, then seed (index = (env·A + algo)·S + seed). A run whose
-//! summary says completed is skipped, one with checkpoints is resumed, the others start.
+//! Config paths are relative to the sweep file's directory (`../ppo_gridworld.toml` from
+//! `configs/tables/`); `out` is relative to the working directory. Runs are ordered env, then
+//! algorithm, then seed (index = (env·A + algo)·S + seed). Seeds, envs and method labels are
+//! each listed once: two entries of one algorithm need distinct `label`s, which name their run
+//! directories.
+//!
+//! A run's identity is everything that defines it: env, method, seed and the whole resolved
+//! config. The directory of a planned run is taken for it only if its `config.toml` resolves
+//! to the same config (the budget `steps` and `keep_checkpoints` aside); otherwise the run
+//! [`Progress::Differs`] and running it is an error that names the keys, unless forced. A run
+//! that reached the sweep's budget is completed (a longer one counts for the sweep cut at its
+//! budget), one with checkpoints short of it is resumed to it, the others start.
 
 use std::path::{Path, PathBuf};
 
@@ -44,6 +53,10 @@ pub struct AlgoEntry {
     /// `key=value` overrides applied after the sweep's own.
     #[serde(default)]
     pub set: Vec<String>,
+    /// The method's name in run directories and tables (the `label` key); default: the
+    /// algorithm, with `+mace` where a bonus is added.
+    #[serde(default)]
+    pub label: Option<String>,
 }
 
 /// A sweep file (see the module docs).
@@ -93,33 +106,53 @@ pub struct Planned {
 }
 
 /// Where a planned run stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Progress {
-    /// Its summary says completed.
+    /// It reached the sweep's budget.
     Completed,
-    /// It has checkpoints (it will be resumed).
+    /// It has checkpoints short of the budget (it will be resumed).
     Started,
     /// Nothing on disk yet.
     New,
+    /// Its directory holds a run of other settings: the differing keys, as `key: the run's
+    /// value → the sweep's`.
+    Differs(Vec<String>),
 }
 
 impl Progress {
     /// The word `sweep plan` prints.
-    pub fn name(self) -> &'static str {
+    pub fn name(&self) -> &'static str {
         match self {
             Progress::Completed => "completed",
             Progress::Started => "started",
             Progress::New => "new",
+            Progress::Differs(_) => "differs",
         }
     }
 }
+
+/// Keys a run directory may differ in from its planned config and still be that run: the
+/// budget (a longer run counts cut at the sweep's budget, a shorter one is resumed to it) and
+/// how many checkpoints it keeps.
+pub const NOT_IDENTITY: [&str; 2] = ["steps", "keep_checkpoints"];
 
 impl Sweep {
     /// Reads and checks a sweep file.
     pub fn read(path: &Path) -> Result<Sweep, Error> {
         let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
-        let sweep: Sweep = toml::from_str(&text)
-            .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() })?;
+        let mut sweep: Sweep = toml::from_str(&text).map_err(|e| Error::Parse {
+            origin: format!("sweep file {}", path.display()),
+            message: e.to_string(),
+        })?;
+        let base = path.parent().unwrap_or(Path::new(""));
+        let relative = |files: &mut Vec<PathBuf>| {
+            for f in files.iter_mut().filter(|f| f.is_relative()) {
+                *f = base.join(&*f);
+            }
+        };
+        relative(&mut sweep.configs);
+        sweep.task_configs.values_mut().for_each(relative);
+        sweep.algos.iter_mut().for_each(|a| relative(&mut a.configs));
         let empty = [
             ("seeds", sweep.seeds.is_empty()),
             ("envs", sweep.envs.is_empty()),
@@ -132,6 +165,14 @@ impl Sweep {
                 reason: format!("a sweep needs at least one ({})", path.display()),
             });
         }
+        let seeds: Vec<String> = sweep.seeds.iter().map(u64::to_string).collect();
+        once("seeds", "seed", &seeds, path, "")?;
+        once("envs", "env", &sweep.envs, path, "")?;
+        let labels = (0..sweep.algos.len())
+            .map(|a| Ok(sweep.planned(a * sweep.seeds.len())?.config.label()))
+            .collect::<Result<Vec<_>, Error>>()?;
+        let hint = "; two entries of one algorithm need distinct `label`s (e.g. label = \"mappo-lr1e-3\"), which name their run directories";
+        once("algos", "method label", &labels, path, hint)?;
         Ok(sweep)
     }
 
@@ -178,6 +219,7 @@ impl Sweep {
                 format!("seed={seed}"),
                 format!("steps={}", self.steps),
             ])
+            .chain(entry.label.iter().map(|l| format!("label=\"{l}\"")))
             .collect();
         let config = Config::resolve(&files, &sets)?;
         let dir = run::run_dir(&self.out, &config);
@@ -190,41 +232,88 @@ impl Sweep {
     }
 }
 
-impl Planned {
-    /// Where it stands on disk.
-    pub fn progress(&self) -> Progress {
-        let summary = std::fs::read_to_string(self.dir.join("summary.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-        let done = summary.is_some_and(|s| {
-            s["status"] == "completed" && s["env_steps"].as_u64().is_some_and(|n| n >= self.config.steps)
-        });
-        if done {
-            Progress::Completed
-        } else if run::latest_checkpoint(&self.dir).is_ok() {
-            Progress::Started
-        } else {
-            Progress::New
+/// Refuses a list of `what`s (the sweep key `key`) with a value twice, naming it.
+fn once(key: &str, what: &str, values: &[String], path: &Path, hint: &str) -> Result<(), Error> {
+    for (k, v) in values.iter().enumerate() {
+        if values[..k].contains(v) {
+            return Err(Error::InvalidValue {
+                key: key.into(),
+                value: v.clone(),
+                reason: format!(
+                    "the {what} `{v}` is listed twice in {}: every run of a sweep must be distinct{hint}",
+                    path.display()
+                ),
+            });
         }
     }
+    Ok(())
+}
 
-    /// Runs it: nothing if completed, a resume if started, else a fresh run.
+/// Where the run in `dir` stands against `config`, its planned config: whether its
+/// `config.toml` is the same run ([`NOT_IDENTITY`] aside) and how far it got.
+pub fn progress_of(dir: &Path, config: &Config) -> Result<Progress, Error> {
+    let Some(found) = run::read_config(dir)? else {
+        return Ok(Progress::New);
+    };
+    let differs = found.differences_except(config, &NOT_IDENTITY);
+    if !differs.is_empty() {
+        return Ok(Progress::Differs(differs));
+    }
+    if run::steps_done(dir)?.is_some_and(|n| n >= config.steps) {
+        Ok(Progress::Completed)
+    } else if run::latest_checkpoint(dir).is_ok() {
+        Ok(Progress::Started)
+    } else {
+        Ok(Progress::New)
+    }
+}
+
+impl Planned {
+    /// Where it stands on disk (an unreadable `config.toml` is an error naming it).
+    pub fn progress(&self) -> Result<Progress, Error> {
+        progress_of(&self.dir, &self.config)
+    }
+
+    /// Runs it: nothing if completed, a resume to the sweep's budget if started, else a fresh
+    /// run. A directory of other settings is an error naming the keys — unless `force`, which
+    /// moves it aside to `<dir>.replaced<k>` (nothing is deleted) and starts afresh.
     pub fn execute(
         &self,
         opts: &RunOptions,
         observer: &mut dyn Observer,
+        force: bool,
     ) -> Result<Option<RunOutcome>, Error> {
-        match self.progress() {
+        match self.progress()? {
             Progress::Completed => Ok(None),
             Progress::Started => run::resume(&self.dir, Some(self.config.steps), opts, observer).map(Some),
             Progress::New => run::train(self.config.clone(), &self.out, opts, observer).map(Some),
+            Progress::Differs(keys) if force => {
+                let aside = run::move_aside(&self.dir)?;
+                eprintln!(
+                    "moved {} (other settings: {}) to {}",
+                    self.dir.display(),
+                    keys.join("; "),
+                    aside.display()
+                );
+                run::train(self.config.clone(), &self.out, opts, observer).map(Some)
+            }
+            Progress::Differs(keys) => Err(self.differs_error(&keys)),
         }
+    }
+
+    /// The error of a run directory that holds other settings than this run's.
+    pub fn differs_error(&self, keys: &[String]) -> Error {
+        Error::RunDiffers { dir: self.dir.clone(), keys: keys.to_vec() }
     }
 }
 
 /// A SLURM batch script running `sweep` (read from `file`) as an array of one task per run:
-/// each task runs `evagen sweep run FILE --index $SLURM_ARRAY_TASK_ID` in `workdir`. Its task
-/// logs go to `<out>/slurm-<job>_<task>.out`: that directory must exist when it is submitted.
+/// each task runs `evagen sweep run FILE --index $SLURM_ARRAY_TASK_ID` in `workdir`. SLURM
+/// sends the task SIGTERM `signal_before` seconds before its time limit (`--signal=B:TERM@…`);
+/// the script passes it to the run, which writes a checkpoint and exits with 143, and the task
+/// then requeues itself (`scontrol requeue`, `--requeue`) so that it resumes from that
+/// checkpoint. Its task logs go to `<out>/slurm-<job>_<task>.out`: that directory must exist
+/// when it is submitted.
 pub fn slurm_script(sweep: &Sweep, file: &Path, workdir: &Path, exe: &Path, slurm: &SlurmOptions) -> String {
     let mut s = String::from("#!/bin/bash\n");
     s.push_str(&format!("#SBATCH --job-name={}\n", sweep.name));
@@ -235,6 +324,8 @@ pub fn slurm_script(sweep: &Sweep, file: &Path, workdir: &Path, exe: &Path, slur
         s.push_str(&format!("#SBATCH --partition={p}\n"));
     }
     s.push_str(&format!("#SBATCH --output={}/slurm-%A_%a.out\n", sweep.out.display()));
+    s.push_str(&format!("#SBATCH --signal=B:TERM@{}\n", slurm.signal_before));
+    s.push_str("#SBATCH --requeue\n");
     s.push_str(&format!(
         "# {} runs of sweep `{}` ({} envs × {} algorithms × {} seeds, {} env steps each).\n",
         sweep.len(),
@@ -244,13 +335,28 @@ pub fn slurm_script(sweep: &Sweep, file: &Path, workdir: &Path, exe: &Path, slur
         sweep.seeds.len(),
         sweep.steps
     ));
-    s.push_str("set -euo pipefail\n");
-    s.push_str(&format!("cd {}\n", run::shell_quoted(&workdir.display().to_string())));
     s.push_str(&format!(
-        "exec {} sweep run {} --index \"$SLURM_ARRAY_TASK_ID\" --quiet\n",
+        "# SIGTERM {} s before the time limit: the run checkpoints and exits 143, the task requeues\n\
+         # itself and resumes. By hand: `sbatch` this script again, or\n\
+         # `evagen sweep run FILE --index I` — completed runs are skipped, started ones resumed.\n",
+        slurm.signal_before
+    ));
+    s.push_str("set -uo pipefail\n");
+    s.push_str(&format!("cd {} || exit 1\n", run::shell_quoted(&workdir.display().to_string())));
+    s.push_str(&format!(
+        "{} sweep run {} --index \"$SLURM_ARRAY_TASK_ID\" --quiet &\n",
         run::shell_quoted(&exe.display().to_string()),
         run::shell_quoted(&file.display().to_string())
     ));
+    s.push_str("pid=$!\n");
+    s.push_str("trap 'kill -TERM \"$pid\"' TERM\n");
+    s.push_str("wait \"$pid\"; status=$?\n");
+    s.push_str("# The trap ends the first wait early; the second waits for the checkpoint.\n");
+    s.push_str("if kill -0 \"$pid\" 2>/dev/null; then wait \"$pid\"; status=$?; fi\n");
+    s.push_str("if [ \"$status\" -eq 143 ]; then\n");
+    s.push_str("  scontrol requeue \"${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}\"\n");
+    s.push_str("fi\n");
+    s.push_str("exit \"$status\"\n");
     s
 }
 
@@ -263,6 +369,8 @@ pub struct SlurmOptions {
     pub time: String,
     /// CPUs per task (`--cpus-per-task`).
     pub cpus: usize,
+    /// Seconds before the time limit at which SLURM sends SIGTERM (`--signal=B:TERM@…`).
+    pub signal_before: u32,
 }
 
 #[cfg(test)]
@@ -317,7 +425,7 @@ mod tests {
         assert!(plan[11].dir.ends_with("2m_vs_1z/CBC/eva-gen/seed4"), "{}", plan[11].dir.display());
         for (k, p) in plan.iter().enumerate() {
             assert_eq!(p.index, k);
-            assert_eq!(p.progress(), Progress::New);
+            assert_eq!(p.progress().unwrap(), Progress::New);
         }
     }
 
@@ -335,7 +443,12 @@ mod tests {
     #[test]
     fn the_slurm_script_is_an_array_over_every_index() {
         let s = sweep();
-        let opts = SlurmOptions { partition: Some("cpu".into()), time: "02:00:00".into(), cpus: 2 };
+        let opts = SlurmOptions {
+            partition: Some("cpu".into()),
+            time: "02:00:00".into(),
+            cpus: 2,
+            signal_before: 120,
+        };
         let script = slurm_script(
             &s,
             Path::new("configs/tables/x.toml"),
@@ -348,8 +461,12 @@ mod tests {
             "#SBATCH --partition=cpu",
             "#SBATCH --cpus-per-task=2",
             "#SBATCH --time=02:00:00",
-            "cd '/work/my repo'",
-            "exec /bin/evagen sweep run configs/tables/x.toml --index \"$SLURM_ARRAY_TASK_ID\" --quiet",
+            "#SBATCH --signal=B:TERM@120",
+            "#SBATCH --requeue",
+            "cd '/work/my repo' || exit 1",
+            "/bin/evagen sweep run configs/tables/x.toml --index \"$SLURM_ARRAY_TASK_ID\" --quiet &",
+            "trap 'kill -TERM \"$pid\"' TERM",
+            "  scontrol requeue \"${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}\"",
         ] {
             assert!(script.lines().any(|l| l == line), "missing {line:?} in\n{script}");
         }

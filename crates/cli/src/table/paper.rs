@@ -25,9 +25,8 @@ impl Paper {
         let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
         match lines.next() {
             Some((_, h)) if h.trim() == HEADER => {}
-            other => {
-                bail!("{}: the first line must be `{HEADER}`, not {:?}", path.display(), other.map(|o| o.1))
-            }
+            Some((_, other)) => bail!("{}: the first line must be `{HEADER}`, not `{other}`", path.display()),
+            None => bail!("{}: empty; the first line must be `{HEADER}`", path.display()),
         }
         let mut values = BTreeMap::new();
         for (k, line) in lines {

@@ -224,27 +224,21 @@ impl Filled<'_> {
         s
     }
 
-    /// marl-eval's nesting: suite → task → method → `seed_<k>` → {`step_0`: {`step_count`, metrics},
-    /// `absolute_metrics`: {metrics}}, each metric a one-element list.
+    /// marl-eval's nesting: suite → task → method → `seed_<k>` → the run's entry
+    /// ([`super::marl::run_entry`]: every evaluation step up to the budget and `absolute_metrics`).
     pub(super) fn marl_eval(&self) -> serde_json::Value {
         let (sweep, algos, cells) = (self.sweep, &self.algos, &self.cells);
         let mut root = serde_json::Map::new();
         for (e, env) in sweep.envs.iter().enumerate() {
-            let (suite_name, m) = suite(env);
+            let (suite_name, _) = suite(env);
             let task = root.entry(suite_name).or_insert_with(|| serde_json::json!({}));
             let mut methods = serde_json::Map::new();
             for (a, algo) in algos.iter().enumerate() {
-                let mut runs = serde_json::Map::new();
-                for (seed, steps, v) in &cells[&(e, a)].seeds {
-                    let metrics: serde_json::Map<String, serde_json::Value> =
-                        m.iter().zip(v).map(|(m, x)| (m.name.to_string(), serde_json::json!([x]))).collect();
-                    let mut step = metrics.clone();
-                    step.insert("step_count".into(), serde_json::json!(steps));
-                    runs.insert(
-                        format!("seed_{seed}"),
-                        serde_json::json!({"step_0": step, "absolute_metrics": metrics}),
-                    );
-                }
+                let runs: serde_json::Map<String, serde_json::Value> = cells[&(e, a)]
+                    .marl_eval
+                    .iter()
+                    .map(|(seed, entry)| (format!("seed_{seed}"), entry.clone()))
+                    .collect();
                 methods.insert(algo.clone(), serde_json::Value::Object(runs));
             }
             task[env.as_str()] = serde_json::Value::Object(methods);

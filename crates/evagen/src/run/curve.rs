@@ -28,14 +28,16 @@ pub fn read_eval_curve(dir: &Path) -> Result<Vec<EvalPoint>, Error> {
 }
 
 /// The env steps and the named columns (e.g. `eval/vr_ls`) of every row of a run directory's
-/// `eval.csv` (lines starting with `#`, the provenance line, skipped); a missing column or a
-/// malformed row is an error naming the file.
+/// `eval.csv` (lines starting with `#`, the provenance line, skipped); a missing column, a row
+/// with another number of fields than the header (cut short), a value that is not a finite
+/// number or steps that do not increase is an error naming the file and the row.
 pub fn read_eval_columns(dir: &Path, names: &[&str]) -> Result<Vec<(u64, Vec<f32>)>, Error> {
     let path = dir.join("eval.csv");
     let text = std::fs::read_to_string(&path).map_err(Error::io("reading", &path))?;
     let bad = |message: String| Error::Parse { origin: path.display().to_string(), message };
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let mut last_step = None;
     let col = |name: &str| {
         header
             .iter()
@@ -48,10 +50,23 @@ pub fn read_eval_columns(dir: &Path, names: &[&str]) -> Result<Vec<(u64, Vec<f32
         .map(|line| {
             let cells: Vec<&str> = line.split(',').collect();
             let cell = |i: usize| cells.get(i).copied().unwrap_or_default();
-            let row = || bad(format!("bad row `{line}`"));
-            let values =
-                cols.iter().map(|&c| cell(c).parse().map_err(|_| row())).collect::<Result<_, _>>()?;
-            Ok((cell(steps).parse().map_err(|_| row())?, values))
+            let row = |why: &str| bad(format!("bad row `{line}`: {why}"));
+            if cells.len() != header.len() {
+                return Err(row(&format!("{} fields, the header has {}", cells.len(), header.len())));
+            }
+            let values = cols
+                .iter()
+                .map(|&c| match cell(c).parse::<f32>() {
+                    Ok(v) if v.is_finite() => Ok(v),
+                    _ => Err(row(&format!("`{}` is not a finite number", cell(c)))),
+                })
+                .collect::<Result<_, _>>()?;
+            let step: u64 = cell(steps).parse().map_err(|_| row("no env step"))?;
+            if last_step.is_some_and(|s| s >= step) {
+                return Err(row("its env steps do not follow the previous row's"));
+            }
+            last_step = Some(step);
+            Ok((step, values))
         })
         .collect()
 }

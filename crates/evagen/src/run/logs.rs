@@ -49,23 +49,58 @@ pub(super) fn truncate_jsonl(path: &Path, env_steps: u64) -> Result<(), Error> {
     write_file(path, &kept)
 }
 
-/// Drops the rows of a CSV log past `env_steps` (its first column) and any partial row (fewer
-/// fields than the header: a write cut short by a kill), keeping the header and `#` lines.
-pub(super) fn truncate_csv(path: &Path, env_steps: u64) -> Result<(), Error> {
-    let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
+/// A CSV log cut back to a checkpoint: its text with the rows past `env_steps` (its first
+/// column) dropped, with the header and `#` lines kept. A damaged row (a field count other than
+/// the header's, or no step) is dropped only as the last line of the file and only when it
+/// cannot hold a row the checkpoint's logs need — the last whole row is at the checkpoint
+/// already, or is past it, or no row was due between them (`due`, given the last whole row's
+/// step, `None` for no row yet); anywhere else it is an error naming the line, so that a resume
+/// never loses a logged row. `None` for a log the run does not have.
+pub(super) fn truncated_csv(
+    path: &Path,
+    env_steps: u64,
+    due: impl Fn(Option<u64>) -> bool,
+) -> Result<Option<String>, Error> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(Error::io("reading", path)(e)),
+    };
     let comment = |l: &str| l.starts_with('#');
     let header = text.lines().find(|l| !comment(l));
     let fields = header.map_or(0, |h| h.split(',').count());
+    let lines: Vec<&str> = text.lines().collect();
     let mut kept = String::new();
-    for line in text.lines() {
-        let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
-        let whole = line.split(',').count() == fields;
-        if comment(line) || Some(line) == header || (whole && step.is_some_and(|s| s <= env_steps)) {
+    let mut last_step = None;
+    for (k, line) in lines.iter().enumerate() {
+        if comment(line) || Some(*line) == header {
             kept.push_str(line);
             kept.push('\n');
+            continue;
+        }
+        let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
+        match step.filter(|_| line.split(',').count() == fields) {
+            Some(s) => {
+                if s <= env_steps {
+                    kept.push_str(line);
+                    kept.push('\n');
+                }
+                last_step = Some(s);
+            }
+            None if k + 1 == lines.len()
+                && (last_step.is_some_and(|s| s >= env_steps) || !due(last_step)) => {}
+            None => {
+                return Err(Error::Parse {
+                    origin: format!("{} line {}", path.display(), k + 1),
+                    message: format!(
+                        "a damaged row `{line}` among the rows up to the checkpoint at {env_steps} env steps; \
+                         repair or remove it (metrics.jsonl and the TensorBoard events hold the same rows) and resume again"
+                    ),
+                });
+            }
         }
     }
-    write_file(path, &kept)
+    Ok(Some(kept))
 }
 
 fn opt(x: Option<f32>) -> String {
@@ -163,6 +198,31 @@ pub(super) fn eval_header(metrics: &[&str]) -> Vec<String> {
     h
 }
 
+/// `eval_episodes.csv`'s header: one row per evaluation episode.
+pub(super) fn episodes_header(metrics: &[&str]) -> Vec<String> {
+    let mut h: Vec<String> =
+        ["env_steps", "episode", "seed", "success", "return", "length"].map(String::from).to_vec();
+    h.extend(metrics.iter().map(|m| m.to_string()));
+    h
+}
+
+/// Appends every episode of the evaluation `e` at `env_steps` to `eval_episodes.csv` in `dir`.
+pub(super) fn append_episodes(dir: &Path, env_steps: u64, e: &EpisodeSummary) -> Result<(), Error> {
+    for (k, r) in e.per_episode.iter().enumerate() {
+        let mut row = vec![
+            env_steps.to_string(),
+            k.to_string(),
+            r.seed.to_string(),
+            u8::from(r.success).to_string(),
+            r.episode_return.to_string(),
+            r.length.to_string(),
+        ];
+        row.extend(r.metrics.iter().map(|(_, v)| v.to_string()));
+        append_row(&dir.join("eval_episodes.csv"), &row)?;
+    }
+    Ok(())
+}
+
 pub(super) fn eval_row(env_steps: u64, e: &EpisodeSummary) -> Vec<String> {
     let mut row = vec![
         env_steps.to_string(),
@@ -180,17 +240,31 @@ mod tests {
     use super::*;
 
     #[test]
-    fn truncation_keeps_whole_rows_up_to_the_checkpoint() {
+    fn truncation_keeps_whole_rows_up_to_the_checkpoint_and_refuses_to_lose_one() {
         let path = std::env::temp_dir().join(format!("evagen-truncate-{}.csv", std::process::id()));
-        std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n400,7").unwrap();
-        truncate_csv(&path, 300).unwrap();
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n");
-        std::fs::write(&path, "env_steps,a,b\n100,1,2\n200,3").unwrap();
-        truncate_csv(&path, 300).unwrap();
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "env_steps,a,b\n100,1,2\n", "a partial row goes");
-        std::fs::write(&path, "# written by: x,y\nenv_steps,a,b\n100,1,2\n200,3,4\n").unwrap();
-        truncate_csv(&path, 100).unwrap();
-        let kept = std::fs::read_to_string(&path).unwrap();
+        let cut = |text: &str, steps: u64, due: bool| {
+            std::fs::write(&path, text).unwrap();
+            truncated_csv(&path, steps, |_| due).map(Option::unwrap)
+        };
+        let every = "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n400,7";
+        assert_eq!(cut(every, 300, true).unwrap(), "env_steps,a,b\n100,1,2\n200,3,4\n300,5,6\n");
+        let partial = "env_steps,a,b\n100,1,2\n200,3";
+        assert_eq!(
+            cut(partial, 100, true).unwrap(),
+            "env_steps,a,b\n100,1,2\n",
+            "a partial row past it goes"
+        );
+        assert_eq!(
+            cut(partial, 300, false).unwrap(),
+            "env_steps,a,b\n100,1,2\n",
+            "as one where none was due"
+        );
+        let e = cut(partial, 300, true).unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("`200,3`") && e.contains("repair"), "{e}");
+        let e = cut("env_steps,a,b\n100,1\n200,3,4\n", 300, false).unwrap_err().to_string();
+        assert!(e.contains("line 2"), "damage inside the file is never dropped: {e}");
+        assert!(cut("env_steps,a,b\n100,1,2\n100,NaN,x,y\n", 300, true).is_err());
+        let kept = cut("# written by: x,y\nenv_steps,a,b\n100,1,2\n200,3,4\n", 100, true).unwrap();
         assert_eq!(kept, "# written by: x,y\nenv_steps,a,b\n100,1,2\n", "the provenance line stays");
         std::fs::remove_file(&path).unwrap();
     }

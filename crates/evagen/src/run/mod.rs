@@ -5,7 +5,8 @@
 //! `meta.json` (commit, crate version, command, machine, start/end, resumptions),
 //! `train.csv` (one row per iteration; identical for identical seeds), `perf.csv` (wall-clock
 //! throughput per iteration, which is not reproducible and so kept apart), `eval.csv`,
-//! `metrics.jsonl` (the rows of both as JSON lines),
+//! `eval_episodes.csv` (every evaluation episode: its seed, success, return, length and metrics),
+//! `metrics.jsonl` (the rows of train.csv and eval.csv as JSON lines),
 //! `checkpoints/step<env_steps>.ckpt` and `summary.json`.
 
 use std::path::{Path, PathBuf};
@@ -16,20 +17,28 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use serde::Serialize;
 use serde_json::{Value, json};
 
+mod bench;
 mod curve;
+mod dir;
 mod logs;
 pub mod tensorboard;
 
+pub use bench::{BenchReport, bench};
 pub use curve::{EvalPoint, auc, read_eval_columns, read_eval_curve, steps_to};
+use dir::{
+    RunLock, checkpoint_path, checkpoints, lock, prune_checkpoints, read_json, read_run_config, write_file,
+    write_json,
+};
+pub use dir::{checkpoint_at, is_locked, latest_checkpoint, move_aside, read_config, run_dir, steps_done};
 use logs::{
-    append_jsonl, append_row, eval_header, eval_row, train_header, train_row, truncate_csv, truncate_jsonl,
+    append_episodes, append_jsonl, append_row, episodes_header, eval_header, eval_row, train_header,
+    train_row, truncate_jsonl, truncated_csv,
 };
 
 use crate::config::{Config, EVAL_KEYS, EvalPolicy, RESUME_KEYS};
 use crate::envs::{EpisodeMetrics, MultiAgentEnv};
 use crate::error::Error;
-use crate::nn::kernels::gemm;
-use crate::trainer::{EpisodeSummary, IterStats, Timing, Trainer, registry_factory};
+use crate::trainer::{EpisodeSummary, IterStats, Trainer, registry_factory};
 
 /// How a run is driven.
 #[derive(Clone, Default)]
@@ -109,12 +118,41 @@ pub struct Summary {
     pub sps: f64,
     /// The last evaluation.
     pub final_eval: Option<EvalPoint>,
+    /// A run that completed under greedy evaluation: its final checkpoint evaluated with
+    /// actions sampled from the policy (its `eval_episodes`, fixed streams), so that the
+    /// sampled protocol can be read without the checkpoint.
+    pub final_sampled_eval: Option<SampledEval>,
     /// The best evaluated success rate.
     pub best_success_rate: Option<f32>,
     /// First evaluated env-step count with SR ≥ 0.9.
     pub steps_to_sr_90: Option<u64>,
     /// First evaluated env-step count with SR ≥ 0.95.
     pub steps_to_sr_95: Option<u64>,
+}
+
+/// An evaluation with sampled actions of a run's checkpoint at `env_steps`.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct SampledEval {
+    /// The checkpoint's env steps.
+    pub env_steps: u64,
+    /// Success rate.
+    pub success_rate: f32,
+    /// Mean team return.
+    pub mean_return: f32,
+    /// Means of the env's own metrics, by name.
+    pub metrics: std::collections::BTreeMap<String, f32>,
+}
+
+/// The final sampled evaluation recorded in the summary of the run in `dir`, if it has one.
+pub fn final_sampled_eval(dir: &Path) -> Result<Option<SampledEval>, Error> {
+    let path = dir.join("summary.json");
+    let value = read_json(&path)?;
+    match value.get("final_sampled_eval") {
+        None | Some(Value::Null) => Ok(None),
+        Some(v) => serde_json::from_value(v.clone())
+            .map(Some)
+            .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() }),
+    }
 }
 
 /// What a finished (or interrupted) run left.
@@ -135,16 +173,6 @@ pub fn shell_quoted(arg: &str) -> String {
     } else {
         format!("'{}'", arg.replace('\'', "'\\''"))
     }
-}
-
-/// `out/<task>/<preset>/<label>/seed<k>`, the label being the algorithm with any added bonus
-/// ([`Config::label`], e.g. `mappo+mace`).
-pub fn run_dir(out: &Path, config: &Config) -> PathBuf {
-    let mut dir = out.to_path_buf();
-    for part in config.env.split('/') {
-        dir.push(part);
-    }
-    dir.join(config.label()).join(format!("seed{}", config.seed))
 }
 
 /// The commit the binary was built from, if the build could read it.
@@ -178,76 +206,6 @@ fn machine() -> Value {
     })
 }
 
-fn write_file(path: &Path, text: &str) -> Result<(), Error> {
-    let tmp = crate::checkpoint::temp_path(path);
-    std::fs::write(&tmp, text).map_err(Error::io("writing", &tmp))?;
-    std::fs::rename(&tmp, path).map_err(Error::io("renaming into place", path))
-}
-
-fn write_json(path: &Path, value: &impl Serialize) -> Result<(), Error> {
-    write_file(path, &(serde_json::to_string_pretty(value).expect("JSON") + "\n"))
-}
-
-fn read_json(path: &Path) -> Result<Value, Error> {
-    let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
-    serde_json::from_str(&text)
-        .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() })
-}
-
-fn checkpoint_path(dir: &Path, env_steps: u64) -> PathBuf {
-    dir.join("checkpoints").join(format!("step{env_steps:012}.ckpt"))
-}
-
-/// Deletes all but the newest `keep` checkpoints of a run directory (`keep = 0`: none).
-fn prune_checkpoints(dir: &Path, keep: usize) -> Result<(), Error> {
-    if keep == 0 {
-        return Ok(());
-    }
-    let mut names = checkpoints(dir)?;
-    names.truncate(names.len().saturating_sub(keep));
-    for old in names {
-        std::fs::remove_file(&old).map_err(Error::io("removing", &old))?;
-    }
-    Ok(())
-}
-
-/// The checkpoints of a run directory, oldest first.
-fn checkpoints(dir: &Path) -> Result<Vec<PathBuf>, Error> {
-    let ckpts = dir.join("checkpoints");
-    let mut names: Vec<PathBuf> = std::fs::read_dir(&ckpts)
-        .map_err(|_| Error::NotARun(dir.to_path_buf()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "ckpt"))
-        .collect();
-    names.sort();
-    Ok(names)
-}
-
-/// The newest checkpoint of a run directory.
-pub fn latest_checkpoint(dir: &Path) -> Result<PathBuf, Error> {
-    checkpoints(dir)?.pop().ok_or_else(|| Error::NotARun(dir.to_path_buf()))
-}
-
-/// The checkpoint of a run directory at `env_steps`, or its newest with `None`; a step with no
-/// checkpoint is an error listing the steps that have one.
-pub fn checkpoint_at(dir: &Path, env_steps: Option<u64>) -> Result<PathBuf, Error> {
-    let Some(step) = env_steps else { return latest_checkpoint(dir) };
-    let path = checkpoint_path(dir, step);
-    if path.is_file() {
-        return Ok(path);
-    }
-    let steps: Vec<String> = checkpoints(dir)?
-        .iter()
-        .filter_map(|p| p.file_stem()?.to_str()?.strip_prefix("step")?.parse::<u64>().ok())
-        .map(|s| s.to_string())
-        .collect();
-    Err(Error::InvalidValue {
-        key: "checkpoint".into(),
-        value: step.to_string(),
-        reason: format!("{} has no checkpoint at that step; it has: {}", dir.display(), steps.join(", ")),
-    })
-}
-
 /// How [`evaluate`] evaluates a trained run (every field optional).
 #[derive(Debug, Clone, Default)]
 pub struct EvalOptions {
@@ -259,12 +217,6 @@ pub struct EvalOptions {
     pub overrides: Vec<String>,
     /// The checkpoint's env steps (default: the newest).
     pub checkpoint: Option<u64>,
-}
-
-fn read_run_config(dir: &Path) -> Result<Config, Error> {
-    let path = dir.join("config.toml");
-    let text = std::fs::read_to_string(&path).map_err(|_| Error::NotARun(dir.to_path_buf()))?;
-    Config::from_toml(&text, &path.display().to_string())
 }
 
 /// Starts a new run of `config` under `out` (see [`run_dir`]).
@@ -304,33 +256,12 @@ pub fn train(
         format!("# written by: {} (evagen build {})", opts.command, build_commit().unwrap_or("unknown"));
     append_row(&dir.join("eval.csv"), &[provenance])?;
     append_row(&dir.join("eval.csv"), &eval_header(metrics))?;
+    append_row(&dir.join("eval_episodes.csv"), &episodes_header(metrics))?;
     append_row(
         &dir.join("perf.csv"),
         &["env_steps", "perf/sps", "perf/rollout_s", "perf/update_s"].map(String::from),
     )?;
     drive(trainer, dir, opts, observer, lock)
-}
-
-/// An exclusive lock on a run directory (its `.lock` file), released when dropped.
-struct RunLock(std::fs::File);
-
-impl Drop for RunLock {
-    fn drop(&mut self) {
-        // Unlocking explicitly frees the lock even while a child process spawned meanwhile (by
-        // any thread) still holds a copy of the descriptor between its fork and exec.
-        let _ = self.0.unlock();
-    }
-}
-
-/// Locks the run directory `dir` for this process.
-fn lock(dir: &Path) -> Result<RunLock, Error> {
-    let path = dir.join(".lock");
-    let file = std::fs::File::create(&path).map_err(Error::io("creating", &path))?;
-    match file.try_lock() {
-        Ok(()) => Ok(RunLock(file)),
-        Err(std::fs::TryLockError::WouldBlock) => Err(Error::RunLocked(dir.to_path_buf())),
-        Err(std::fs::TryLockError::Error(e)) => Err(Error::io("locking", &path)(e)),
-    }
 }
 
 /// Continues the run in `dir` from its newest checkpoint, optionally with a new step budget.
@@ -382,6 +313,26 @@ fn resume_at(
         };
         return Err(Error::InvalidValue { key: "steps".into(), value: config.steps.to_string(), reason });
     }
+    // Everything that can fail is read and checked first: a resume that does not start leaves
+    // the run directory as it was.
+    let meta_path = dir.join("meta.json");
+    let mut meta = read_json(&meta_path)?;
+    let at = trainer.env_steps();
+    let interval = config.eval_interval;
+    let every_iteration = |last: Option<u64>| last.map_or(at > 0, |s| s < at);
+    let an_evaluation = |last: Option<u64>| last.is_none_or(|s| crossed(s, at, interval));
+    let mut logs = Vec::new();
+    for (name, due) in [
+        ("train.csv", &every_iteration as &dyn Fn(Option<u64>) -> bool),
+        ("perf.csv", &every_iteration),
+        ("eval.csv", &an_evaluation),
+        ("eval_episodes.csv", &an_evaluation),
+    ] {
+        let path = dir.join(name);
+        if let Some(text) = truncated_csv(&path, at, due)? {
+            logs.push((path, text));
+        }
+    }
     let superseded = dir.join("checkpoints").join("superseded");
     if !later.is_empty() {
         std::fs::create_dir_all(&superseded).map_err(Error::io("creating", &superseded))?;
@@ -390,20 +341,18 @@ fn resume_at(
         let to = superseded.join(path.file_name().expect("a checkpoint file"));
         std::fs::rename(path, &to).map_err(Error::io("moving", path))?;
     }
-    for log in ["train.csv", "eval.csv", "perf.csv"] {
-        truncate_csv(&dir.join(log), trainer.env_steps())?;
+    for (path, text) in &logs {
+        write_file(path, text)?;
     }
-    truncate_jsonl(&dir.join("metrics.jsonl"), trainer.env_steps())?;
-    tensorboard::truncate_events(dir, trainer.env_steps())?;
+    truncate_jsonl(&dir.join("metrics.jsonl"), at)?;
+    tensorboard::truncate_events(dir, at)?;
     write_file(&dir.join("config.toml"), &config.to_toml())?;
-    let meta_path = dir.join("meta.json");
-    let mut meta = read_json(&meta_path)?;
     if let Some(list) = meta.get_mut("resumes").and_then(Value::as_array_mut) {
         list.push(json!({
             "command": opts.command,
             "build_commit": build_commit(),
             "start_unix": unix_now(),
-            "from_env_steps": trainer.env_steps(),
+            "from_env_steps": at,
             "checkpoint": ckpt.file_name().map(|n| n.to_string_lossy().to_string()),
             "superseded": later.iter().filter_map(|p| p.file_name()).map(|n| n.to_string_lossy().to_string()).collect::<Vec<_>>(),
         }));
@@ -478,11 +427,16 @@ fn drive(
     let train_cols = train_header(trainer.metric_names(), trainer.extension_columns());
     let eval_cols = eval_header(trainer.metric_names());
     let mut events = tensorboard::EventWriter::create(&dir)?;
-    let log_eval = |row: Vec<String>, events: &mut tensorboard::EventWriter| -> Result<(), Error> {
-        append_row(&dir.join("eval.csv"), &row)?;
-        append_jsonl(&dir, "eval", &eval_cols, &row)?;
-        events.row(&eval_cols, &row)
-    };
+    let log_eval =
+        |at: u64, e: &EpisodeSummary, events: &mut tensorboard::EventWriter| -> Result<(), Error> {
+            let row = eval_row(at, e);
+            append_row(&dir.join("eval.csv"), &row)?;
+            if dir.join("eval_episodes.csv").is_file() {
+                append_episodes(&dir, at, e)?; // runs from before the per-episode log go on without it
+            }
+            append_jsonl(&dir, "eval", &eval_cols, &row)?;
+            events.row(&eval_cols, &row)
+        };
     let start = Instant::now();
     let start_steps = trainer.env_steps();
     let mut last_ckpt = latest_checkpoint(&dir).ok();
@@ -491,7 +445,7 @@ fn drive(
     // A fresh run (a run resumed from its step-0 checkpoint has both already).
     if start_steps == 0 && last_ckpt.is_none() {
         let e = trainer.evaluate(config.eval_episodes)?;
-        log_eval(eval_row(0, &e), &mut events)?;
+        log_eval(0, &e, &mut events)?;
         last_eval = Some(e);
         // A run killed before its first interval still resumes (from the start, exactly).
         let path = checkpoint_path(&dir, 0);
@@ -524,7 +478,7 @@ fn drive(
         )?;
         if crossed(before, now, config.eval_interval) || now >= total {
             let e = trainer.evaluate(config.eval_episodes)?;
-            log_eval(eval_row(now, &e), &mut events)?;
+            log_eval(now, &e, &mut events)?;
             last_eval = Some(e);
         }
         observer.iteration(&Progress {
@@ -549,6 +503,18 @@ fn drive(
             break;
         }
     }
+    let final_sampled_eval = match (status, config.eval_policy) {
+        (Status::Completed, EvalPolicy::Greedy) => {
+            let e = trainer.evaluate_as(EvalPolicy::Sample, config.eval_episodes)?;
+            Some(SampledEval {
+                env_steps: trainer.env_steps(),
+                success_rate: e.success_rate,
+                mean_return: e.mean_return,
+                metrics: e.metrics.into_iter().collect(),
+            })
+        }
+        _ => None,
+    };
     let curve = read_eval_curve(&dir)?;
     let wall_s = start.elapsed().as_secs_f64();
     let summary = Summary {
@@ -565,6 +531,7 @@ fn drive(
         wall_s,
         sps: (trainer.env_steps() - start_steps) as f64 / wall_s.max(1e-9),
         final_eval: curve.last().copied(),
+        final_sampled_eval,
         best_success_rate: curve.iter().map(|p| p.success_rate).reduce(f32::max),
         steps_to_sr_90: steps_to(&curve, 0.9),
         steps_to_sr_95: steps_to(&curve, 0.95),
@@ -575,111 +542,4 @@ fn drive(
     meta["end_unix"] = json!(unix_now());
     write_json(&meta_path, &meta)?;
     Ok(RunOutcome { dir, summary })
-}
-
-/// Throughput of the whole training loop (rollout + update).
-#[derive(Debug, Clone, Serialize)]
-pub struct BenchReport {
-    /// Environment.
-    pub env: String,
-    /// Algorithm.
-    pub algo: String,
-    /// Parallel envs.
-    pub n_envs: usize,
-    /// Steps per rollout.
-    pub rollout_len: usize,
-    /// Hidden width.
-    pub hidden: usize,
-    /// Recurrent networks.
-    pub gru: bool,
-    /// PPO epochs per rollout.
-    pub epochs: usize,
-    /// Worker threads.
-    pub threads: usize,
-    /// Whether the fused CPU path ran the actor-critic.
-    pub fused: bool,
-    /// Timed iterations (after one warm-up iteration).
-    pub iterations: usize,
-    /// Env steps timed.
-    pub env_steps: u64,
-    /// Wall seconds timed.
-    pub seconds: f64,
-    /// Env steps per second of the whole loop.
-    pub env_steps_per_s: f64,
-    /// Agent steps per second of the whole loop.
-    pub agent_steps_per_s: f64,
-    /// Fraction of the time spent collecting rollouts.
-    pub rollout_fraction: f64,
-    /// The actor-critic's matmul FLOPs per env step: acting plus the update's epochs (see
-    /// [`Trainer::flops_per_env_step`]).
-    pub flops_per_env_step: u64,
-    /// `flops_per_env_step` × env-steps/s, in GFLOP/s.
-    pub gflops: f64,
-    /// This machine's single-thread f32 matmul rate (a 256³ product through the fused path's
-    /// kernel), GFLOP/s: the ceiling is this times `threads`.
-    pub matmul_gflops_per_thread: f64,
-    /// `gflops` over the ceiling.
-    pub ceiling_fraction: f64,
-    /// Seconds of the timed iterations, by phase.
-    pub timing: Timing,
-    /// EVA-Gen's DDIM matmul FLOPs per belief sample of one agent (the compute budget C_comp).
-    pub belief_flops_per_decision: Option<u64>,
-}
-
-/// Single-thread GFLOP/s of a 256 × 256 × 256 f32 product through [`gemm`], best of 5.
-fn matmul_gflops() -> f64 {
-    let n = 256;
-    let a: Vec<f32> = (0..n * n).map(|k| (k % 7) as f32 * 0.1).collect();
-    let mut c = vec![0.0; n * n];
-    let best = (0..5)
-        .map(|_| {
-            let start = Instant::now();
-            for _ in 0..8 {
-                gemm(n, n, n, &a, false, &a, false, 0.0, &mut c);
-            }
-            start.elapsed().as_secs_f64() / 8.0
-        })
-        .fold(f64::INFINITY, f64::min);
-    2.0 * (n * n * n) as f64 / best / 1e9
-}
-
-/// Times `iterations` training iterations of `config` (no run directory is written).
-pub fn bench(config: Config, iterations: usize) -> Result<BenchReport, Error> {
-    config.validate()?;
-    let mut trainer = Trainer::new(config.clone(), registry_factory(&config))?;
-    trainer.iterate()?;
-    let start = Instant::now();
-    let mut timing = Timing::default();
-    for _ in 0..iterations {
-        timing.add(&trainer.iterate()?.timing);
-    }
-    let seconds = start.elapsed().as_secs_f64();
-    let env_steps = iterations as u64 * config.batch_steps();
-    let sps = env_steps as f64 / seconds;
-    let flops = trainer.flops_per_env_step();
-    let gflops = flops as f64 * sps / 1e9;
-    let per_thread = matmul_gflops();
-    Ok(BenchReport {
-        env: config.env.clone(),
-        algo: config.label(),
-        n_envs: config.n_envs,
-        rollout_len: config.rollout_len,
-        hidden: config.network.hidden,
-        gru: config.network.gru,
-        epochs: config.ppo.epochs,
-        threads: config.threads,
-        fused: trainer.is_fused(),
-        iterations,
-        env_steps,
-        seconds,
-        env_steps_per_s: sps,
-        belief_flops_per_decision: trainer.belief_flops_per_decision(),
-        agent_steps_per_s: sps * trainer.spec().n_agents as f64,
-        rollout_fraction: timing.rollout_s() / seconds,
-        flops_per_env_step: flops,
-        gflops,
-        matmul_gflops_per_thread: per_thread,
-        ceiling_fraction: gflops / (per_thread * config.threads as f64),
-        timing,
-    })
 }

@@ -4,7 +4,7 @@ use burn::module::Module;
 use rand::{RngCore, SeedableRng};
 
 use super::rollout::{each_policy, reset_hidden, transpose};
-use super::{EVAL_ACTION_STREAM, EVAL_STREAM, EXTENSION_STREAM, EpisodeSummary, Trainer};
+use super::{EVAL_ACTION_STREAM, EVAL_STREAM, EXTENSION_STREAM, EpisodeRecord, EpisodeSummary, Trainer};
 use crate::config::EvalPolicy;
 use crate::envs::{EnvRng, EpisodeMetrics, MultiAgentEnv, VecEnv, Views, derive_seed, env_rng};
 use crate::error::Error;
@@ -60,25 +60,43 @@ impl Trainer {
     /// `episodes` envs seeded from the run seed (the same episodes, and with `sample` the same
     /// action draws, at every call).
     pub fn evaluate(&mut self, episodes: usize) -> Result<EpisodeSummary, Error> {
+        let rows = episodes.saturating_mul(self.spec.n_agents);
+        crate::memory::check(
+            || format!("an evaluation of {episodes} episodes (one env each, played at once)"),
+            crate::memory::env_bytes(&self.spec, episodes)
+                .saturating_add(crate::memory::rollout_bytes(rows, self.spec.obs_dim + self.spec.n_actions)),
+        )?;
         let model = self.model.valid();
         let envs = (0..episodes).map(|_| (self.factory)()).collect::<Result<Vec<_>, _>>()?;
         let mut venv = VecEnv::new(envs, derive_seed(self.config.seed, EVAL_STREAM), 1);
         let mut acting = self.eval_acting(episodes);
-        let mut results: Vec<Option<EpisodeMetrics>> = vec![None; episodes];
+        let mut results: Vec<Option<(u64, EpisodeMetrics)>> = vec![None; episodes];
         let mut done = vec![false; episodes];
         while results.iter().any(Option::is_none) {
             self.eval_act(&model.actor, &mut acting, venv.obs(), venv.state(), venv.avail());
             done.fill(false);
             for f in venv.step(&acting.actions) {
-                results[f.env].get_or_insert(f.metrics);
+                results[f.env].get_or_insert((f.seed, f.metrics));
                 done[f.env] = true;
             }
             if self.rollout.dims.hidden > 0 {
                 reset_hidden(&mut acting.h, &done, self.rollout.dims.hidden);
             }
         }
-        let results: Vec<EpisodeMetrics> = results.into_iter().flatten().collect();
-        Ok(EpisodeSummary::of(&results, self.metric_names).expect("at least one episode"))
+        let results: Vec<(u64, EpisodeMetrics)> = results.into_iter().flatten().collect();
+        let metrics: Vec<EpisodeMetrics> = results.iter().map(|r| r.1).collect();
+        let mut summary = EpisodeSummary::of(&metrics, self.metric_names).expect("at least one episode");
+        summary.per_episode =
+            results.iter().map(|(seed, m)| EpisodeRecord::new(*seed, m, self.metric_names)).collect();
+        Ok(summary)
+    }
+
+    /// [`Trainer::evaluate`] under `policy` instead of the config's `eval_policy`.
+    pub fn evaluate_as(&mut self, policy: EvalPolicy, episodes: usize) -> Result<EpisodeSummary, Error> {
+        let own = std::mem::replace(&mut self.config.eval_policy, policy);
+        let summary = self.evaluate(episodes);
+        self.config.eval_policy = own;
+        summary
     }
 
     /// Plays the first evaluation episode (the seed, and with a greedy policy the actions, of

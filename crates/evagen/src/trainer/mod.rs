@@ -39,7 +39,7 @@ use crate::ppo::fused::FusedLearner;
 use crate::ppo::{Dims, Rollout, ValueNorm};
 use crate::recipe::{ExtensionKind, Recipe};
 
-pub use stats::{EpisodeSummary, IterStats, LossStats, Timing};
+pub use stats::{EpisodeRecord, EpisodeSummary, IterStats, LossStats, Timing};
 
 /// Builds one environment of a run.
 pub type EnvFactory = Arc<dyn Fn() -> Result<Box<dyn MultiAgentEnv>, EnvError> + Send + Sync>;
@@ -107,6 +107,29 @@ pub struct Trainer {
     scratch: Scratch,
 }
 
+/// Refuses a config whose buffers would not fit this machine: the training envs, a rollout of
+/// `samples` agent-steps of `input_floats` network inputs each (plus actions, masks and PPO's
+/// per-sample values), EVA-Gen's replay of `eva.replay_rollouts` rollouts, and the evaluation
+/// envs (one per episode).
+fn check_memory(config: &Config, spec: &EnvSpec, samples: usize, input_floats: usize) -> Result<(), Error> {
+    let per_sample =
+        input_floats + spec.n_actions + 2 * config.network.hidden * usize::from(config.network.gru) + 16;
+    let replay = if Recipe::by_name(&config.algo)?.eva().is_some() { config.eva.replay_rollouts } else { 0 };
+    let needs = crate::memory::env_bytes(spec, config.n_envs)
+        .saturating_add(crate::memory::rollout_bytes(samples, per_sample))
+        .saturating_add(crate::memory::rollout_bytes(samples.saturating_mul(replay), input_floats))
+        .saturating_add(crate::memory::env_bytes(spec, config.eval_episodes));
+    crate::memory::check(
+        || {
+            format!(
+                "a run of n_envs = {} × rollout_len = {} on {} ({} agents) with eval_episodes = {}",
+                config.n_envs, config.rollout_len, spec.name, spec.n_agents, config.eval_episodes
+            )
+        },
+        needs,
+    )
+}
+
 impl Trainer {
     /// A fresh learner for a validated `config`, with envs from `factory`.
     pub fn new(config: Config, factory: EnvFactory) -> Result<Trainer, Error> {
@@ -140,7 +163,8 @@ impl Trainer {
             c,
             latent.as_ref(),
         )?;
-        let samples = config.rollout_len * config.n_envs * spec.n_agents;
+        let samples = config.rollout_len.saturating_mul(config.n_envs).saturating_mul(spec.n_agents);
+        check_memory(&config, &spec, samples, actor_in + critic_in)?;
         let eva = config.eva.over_links(probe.message_loss());
         let ext_seed = derive_seed(config.seed, EXTENSION_STREAM);
         let mut ext: Box<dyn Extension> = match (recipe.extension, &model.critic) {

@@ -37,6 +37,39 @@ pub struct EpisodeSummary {
     /// Means of the env's own metrics, by name (in the env's order; a JSON object).
     #[serde(serialize_with = "as_map")]
     pub metrics: Vec<(String, f32)>,
+    /// Every episode, in env order (evaluations only; empty for training episodes).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub per_episode: Vec<EpisodeRecord>,
+}
+
+/// One evaluation episode: the seed that replays it and its metrics.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeRecord {
+    /// The seed it was reset with.
+    pub seed: u64,
+    /// Whether it succeeded.
+    pub success: bool,
+    /// Its team return.
+    #[serde(rename = "return")]
+    pub episode_return: f32,
+    /// Its length in steps.
+    pub length: u32,
+    /// The env's own metrics, by name (a JSON object).
+    #[serde(serialize_with = "as_map")]
+    pub metrics: Vec<(String, f32)>,
+}
+
+impl EpisodeRecord {
+    /// The record of an episode of `seed` with `metrics`, its extras named by `names`.
+    pub(crate) fn new(seed: u64, m: &EpisodeMetrics, names: &[&str]) -> EpisodeRecord {
+        EpisodeRecord {
+            seed,
+            success: m.success,
+            episode_return: m.episode_return,
+            length: m.length,
+            metrics: names.iter().zip(&m.extra).map(|(n, v)| (n.to_string(), *v)).collect(),
+        }
+    }
 }
 
 fn as_map<S: serde::Serializer>(pairs: &[(String, f32)], s: S) -> Result<S::Ok, S::Error> {
@@ -60,6 +93,7 @@ impl EpisodeSummary {
                 .enumerate()
                 .map(|(k, name)| (name.to_string(), mean(&|m| m.extra[k])))
                 .collect(),
+            per_episode: Vec::new(),
         })
     }
 }
