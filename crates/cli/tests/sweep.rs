@@ -2,21 +2,9 @@
 //! ones exactly, the local pool, the SLURM script and the shipped table sweeps.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn evagen(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_evagen")).args(args).current_dir(dir).output().expect("evagen runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
+mod common;
+use common::{evagen, ok};
 
 /// A scratch directory with a 4-run sweep (pass/CRB, MAPPO and IPPO, seeds 0 and 1, 100 env
 /// steps each, checkpoints at 50 and 100).
@@ -105,9 +93,13 @@ fn runs_by_index_skip_completed_resume_started_and_pool_the_rest() {
 #[test]
 fn the_shipped_table_sweeps_expand_to_the_papers_tables() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    for (file, runs) in
-        [("table1_gridworld", 216), ("table2_smac", 216), ("table3_uavmec", 180), ("table4_ablation", 108)]
-    {
+    for (file, runs) in [
+        ("table1_gridworld", 216),
+        ("table2_smac", 216),
+        ("table3_uavmec", 180),
+        ("table4_ablation", 108),
+        ("holddoor_20m", 24),
+    ] {
         let text = ok(&evagen(&["sweep", "plan", &format!("configs/tables/{file}.toml"), "--json"], &root));
         assert_eq!(text.lines().count(), runs, "{file}");
     }
