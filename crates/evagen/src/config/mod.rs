@@ -9,11 +9,16 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 use toml::Value;
 
+mod layering;
+mod validate;
+
+use layering::{culprit, leaf_keys, lookup, parse_override_value, set_key, table};
+
 use crate::bonus::{BonusKind, MaceConfig};
 use crate::cmimc::CmimcConfig;
 use crate::envs::EnvOptions;
 use crate::envs::combat::CombatOptions;
-use crate::error::{Error, nearest};
+use crate::error::Error;
 use crate::eva::config::EvaConfig;
 use crate::explaboff::ExplabOffConfig;
 use crate::nn::NetConfig;
@@ -206,120 +211,6 @@ impl Default for Config {
     }
 }
 
-/// A config as a TOML table.
-fn table(c: &Config) -> toml::Table {
-    match Value::try_from(c) {
-        Ok(Value::Table(t)) => t,
-        _ => unreachable!("a config serialises to a table"),
-    }
-}
-
-/// Every dotted key of a TOML table, leaves only.
-fn leaf_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
-    for (k, v) in table {
-        let key = join(prefix, k);
-        match v {
-            Value::Table(t) => leaf_keys(t, &key, out),
-            _ => out.push(key),
-        }
-    }
-}
-
-fn join(prefix: &str, key: &str) -> String {
-    if prefix.is_empty() { key.to_string() } else { format!("{prefix}.{key}") }
-}
-
-/// Checks `value` against the default's type (integers widen to floats) and returns it.
-fn coerce(key: &str, value: Value, default: &Value) -> Result<Value, Error> {
-    let value = match (default, value) {
-        (Value::Float(_), Value::Integer(i)) => Value::Float(i as f64),
-        (_, v) => v,
-    };
-    if value.same_type(default) {
-        return Ok(value);
-    }
-    let digits = value.as_str().map(|s| s.strip_prefix('-').unwrap_or(s).replace('_', ""));
-    let reason = if default.is_integer()
-        && digits.is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
-    {
-        format!("an integer out of range (at most {})", i64::MAX)
-    } else {
-        let kind = default.type_str();
-        let article = if kind.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" };
-        format!("expected {article} {kind}")
-    };
-    Err(Error::InvalidValue { key: key.to_string(), value: value.to_string(), reason })
-}
-
-/// The default value at dotted `key`, if the schema has it.
-fn lookup<'a>(defaults: &'a toml::Table, key: &str) -> Option<&'a Value> {
-    let mut parts = key.split('.');
-    let mut v = defaults.get(parts.next()?)?;
-    for part in parts {
-        v = v.as_table()?.get(part)?;
-    }
-    Some(v)
-}
-
-/// Sets `key` (dotted) in `target` to `value`, refusing keys that `defaults` lacks.
-fn set_key(target: &mut toml::Table, defaults: &toml::Table, key: &str, value: Value) -> Result<(), Error> {
-    let Some(default) = lookup(defaults, key) else {
-        let mut valid = Vec::new();
-        leaf_keys(defaults, "", &mut valid);
-        return Err(Error::UnknownKey { key: key.to_string(), suggestion: nearest(key, &valid) });
-    };
-    match (default, value) {
-        (Value::Table(_), Value::Table(user)) => {
-            for (k, v) in user {
-                set_key(target, defaults, &join(key, &k), v)?;
-            }
-            Ok(())
-        }
-        (Value::Table(_), other) => Err(Error::InvalidValue {
-            key: key.to_string(),
-            value: other.to_string(),
-            reason: "expected a table".into(),
-        }),
-        (default, value) => {
-            let value = coerce(key, value, default)?;
-            let (parents, last) = key.rsplit_once('.').map_or(("", key), |(p, l)| (p, l));
-            let mut t = target;
-            for part in parents.split('.').filter(|p| !p.is_empty()) {
-                t = t
-                    .get_mut(part)
-                    .and_then(Value::as_table_mut)
-                    .expect("the target has the schema's tables");
-            }
-            t.insert(last.to_string(), value);
-            Ok(())
-        }
-    }
-}
-
-/// The first key of `merged` whose value alone fails to deserialise into the defaults, as an
-/// error naming it (a value of the right TOML type that the field refuses: a negative count, an
-/// unknown variant).
-fn culprit(merged: &toml::Table, defaults: &toml::Table) -> Option<Error> {
-    let mut keys = Vec::new();
-    leaf_keys(merged, "", &mut keys);
-    keys.into_iter().find_map(|key| {
-        let value = lookup(merged, &key)?.clone();
-        let mut one = defaults.clone();
-        set_key(&mut one, defaults, &key, value.clone()).ok()?;
-        let e = Value::Table(one).try_into::<Config>().err()?;
-        let reason = e.to_string().lines().next().unwrap_or_default().trim().to_string();
-        Some(Error::InvalidValue { key, value: value.to_string(), reason })
-    })
-}
-
-/// Parses the value of a `key=value` override: a TOML value, or else a bare string.
-fn parse_override_value(text: &str) -> Value {
-    toml::from_str::<toml::Table>(&format!("v = {text}"))
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| Value::String(text.to_string()))
-}
-
 impl Config {
     /// Resolves a config from the defaults, TOML files applied in order (a later file's keys
     /// override an earlier one's) and `key=value` overrides, then validates it.
@@ -424,42 +315,6 @@ impl Config {
             .collect()
     }
 
-    /// Refuses keys changed from `base` that this run never reads — `[eva]` on a run without
-    /// EVA-Gen (CMiMC reads its channel keys), `[mace]` without MACE's bonus, `[cmimc]` and
-    /// `[explaboff]` without those recipes, `[combat]` on an env of another suite — so that no
-    /// setting is ignored without a word.
-    fn check_read(&self, base: &Config) -> Result<(), Error> {
-        let recipe = Recipe::by_name(&self.algo)?;
-        let ext = recipe.extension;
-        let cmimc = ext == crate::recipe::ExtensionKind::Cmimc;
-        let combat_env = crate::envs::combat::preset_names().contains(&self.env);
-        for change in base.differences(self) {
-            let key = change.split(':').next().unwrap_or_default();
-            let table = key.split('.').next().unwrap_or_default();
-            let reader = match table {
-                "eva" if recipe.eva().is_none() && !(cmimc && CHANNEL_KEYS.contains(&key)) => {
-                    "the eva-gen recipes (cmimc: only the channel keys eva.msg_dim, eva.msg_bits, eva.bandwidth_bits, eva.drop_prob, eva.noise_std)"
-                }
-                "mace" if self.bonus()? != BonusKind::Mace => {
-                    "runs with MACE's bonus (algo mace, or bonus = \"mace\")"
-                }
-                "cmimc" if !cmimc => "the cmimc recipe",
-                "explaboff" if ext != crate::recipe::ExtensionKind::ExplabOff => "the explaboff recipe",
-                "combat" if !combat_env => "combat envs",
-                _ => continue,
-            };
-            return Err(Error::InvalidValue {
-                key: key.into(),
-                value: change.rsplit(" → ").next().unwrap_or_default().into(),
-                reason: format!(
-                    "only {reader} read it, and this run is {} on {}: it would be ignored",
-                    self.algo, self.env
-                ),
-            });
-        }
-        Ok(())
-    }
-
     /// The value at dotted `key` (e.g. `ppo.lr`) as TOML text; empty for a key the config lacks.
     pub fn value_of(&self, key: &str) -> String {
         lookup(&table(self), key).map_or_else(String::new, Value::to_string)
@@ -468,114 +323,6 @@ impl Config {
     /// Env steps per rollout: `n_envs × rollout_len`.
     pub fn batch_steps(&self) -> u64 {
         (self.n_envs * self.rollout_len) as u64
-    }
-
-    /// Checks every range and name; the error names the key.
-    pub fn validate(&self) -> Result<(), Error> {
-        fn bad(key: &str, value: impl ToString, reason: &str) -> Error {
-            Error::InvalidValue { key: key.into(), value: value.to_string(), reason: reason.into() }
-        }
-        let p = &self.ppo;
-        let positive = [
-            ("ppo.lr", p.lr),
-            ("ppo.adam_eps", p.adam_eps),
-            ("ppo.clip", p.clip),
-            ("ppo.huber_delta", p.huber_delta),
-            ("ppo.max_grad_norm", p.max_grad_norm),
-        ];
-        for (key, v) in positive {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(bad(key, v, "must be a positive number"));
-            }
-        }
-        let non_negative = [("ppo.entropy_coef", p.entropy_coef), ("ppo.value_coef", p.value_coef)];
-        for (key, v) in non_negative {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(bad(key, v, "must be a non-negative number"));
-            }
-        }
-        for (key, v) in [("ppo.gamma", p.gamma), ("ppo.gae_lambda", p.gae_lambda)] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(bad(key, v, "must be in [0, 1]"));
-            }
-        }
-        if !(p.value_norm_beta > 0.0 && p.value_norm_beta < 1.0) {
-            return Err(bad("ppo.value_norm_beta", p.value_norm_beta, "must be in (0, 1)"));
-        }
-        let at_least_one = [
-            ("ppo.epochs", p.epochs),
-            ("ppo.minibatches", p.minibatches),
-            ("n_envs", self.n_envs),
-            ("rollout_len", self.rollout_len),
-            ("eval_episodes", self.eval_episodes),
-            ("threads", self.threads),
-            ("network.hidden", self.network.hidden),
-            ("network.chunk_len", self.network.chunk_len),
-        ];
-        for (key, v) in at_least_one {
-            if v == 0 {
-                return Err(bad(key, v, "must be at least 1"));
-            }
-        }
-        if self.threads > MAX_THREADS {
-            return Err(bad("threads", self.threads, &format!("must be at most {MAX_THREADS}")));
-        }
-        for (key, v) in
-            [("eval_interval", self.eval_interval), ("checkpoint_interval", self.checkpoint_interval)]
-        {
-            if v == 0 {
-                return Err(bad(key, v, "must be at least 1"));
-            }
-        }
-        if self.steps < self.batch_steps() {
-            return Err(bad(
-                "steps",
-                self.steps,
-                &format!("must be at least one rollout batch, n_envs × rollout_len = {}", self.batch_steps()),
-            ));
-        }
-        let recipe = Recipe::by_name(&self.algo)?;
-        if recipe.eva().is_some() {
-            self.eva.validate(&self.network)?;
-        }
-        if recipe.extension == crate::recipe::ExtensionKind::Cmimc {
-            self.cmimc.validate()?;
-            self.eva.validate_channel()?;
-        }
-        if recipe.extension == crate::recipe::ExtensionKind::ExplabOff {
-            self.explaboff.validate()?;
-        }
-        if self.bonus()? == BonusKind::Mace {
-            self.mace.validate()?;
-        }
-        let chunk = if self.network.gru { self.network.chunk_len } else { 1 };
-        if self.network.gru && !self.rollout_len.is_multiple_of(chunk) {
-            return Err(bad(
-                "network.chunk_len",
-                chunk,
-                &format!("must divide rollout_len = {}", self.rollout_len),
-            ));
-        }
-        let units = self.rollout_len / chunk * self.n_envs;
-        if p.minibatches > units {
-            return Err(bad(
-                "ppo.minibatches",
-                p.minibatches,
-                &format!("must be at most the {units} sequences of a rollout"),
-            ));
-        }
-        let safe = |c: char| c.is_ascii_alphanumeric() || "-_.+".contains(c);
-        if !self.label.chars().all(safe) || self.label.starts_with('.') {
-            return Err(bad(
-                "label",
-                &self.label,
-                "a run label names a directory: letters, digits and - _ . + only, not starting with .",
-            ));
-        }
-        crate::device::device(&self.device)?;
-        Recipe::by_name(&self.algo)?;
-        crate::envs::make_env_with(&self.env, &self.env_options())?;
-        Ok(())
     }
 }
 
