@@ -11,80 +11,33 @@
 
 mod perceive;
 mod state;
+mod stats;
+mod updates;
 
 use std::collections::VecDeque;
 
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData};
-use rand::{Rng, SeedableRng};
-use rand_distr::StandardNormal;
+use rand::SeedableRng;
 
-use super::channel::{Channel, quantise_straight_through};
+use super::channel::Channel;
 use super::config::{CibTarget, EvaConfig, PpoSampling};
-use super::denoiser::{DdimSampler, Denoiser, draw_steps_and_noise, noise_prediction_loss};
+use super::denoiser::{DdimSampler, Denoiser};
 use super::fused_acting::FusedActing;
 use super::latent::{Ema, LatentCritic};
 use super::moments::Moments;
 use super::rectification::{Rectification, effective_sample_share, normalised};
-use super::twin::{UniformTwin, flow_beliefs};
+use super::twin::UniformTwin;
 use super::vib::Vib;
-use super::weighted::{WeightedSampler, sensitivity_weights};
+use super::weighted::sensitivity_weights;
 use crate::envs::{EnvRng, EnvSpec, derive_seed};
 use crate::error::Error;
 use crate::nn::{Init, Net, NetConfig, host};
 use crate::ppo::Rollout;
 use crate::recipe::{CibKind, EvaKinds, RectifyKind, SamplingKind};
 
-/// Per-iteration means of EVA-Gen's quantities (one `train.csv` column each).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct EvaStats {
-    /// Value sensitivity g(z) = ‖∇z V‖.
-    pub g: f32,
-    /// Sampling weight w(z).
-    pub w: f32,
-    /// Mean rectification weight ρ before its normalisation to mean 1 (the scale the gate
-    /// leaves: near 0 when 1 − tanh(λσ̄) collapses).
-    pub rho_raw: f32,
-    /// Smallest normalised ρ.
-    pub rho_min: f32,
-    /// Share of samples whose normalised ρ is below 0.1 (almost out of the loss).
-    pub rho_small: f32,
-    /// Share of samples whose normalised ρ is below 1e-3 (out of the loss).
-    pub rho_tiny: f32,
-    /// Kish's effective sample size of the normalised ρ as a share of the rollout,
-    /// (Σρ)² / (N Σρ²).
-    pub ess: f32,
-    /// Belief spread σ̄: mean over agents of tr Cov / d of the M standardised samples (≈ 1 for
-    /// a belief that knows nothing beyond the latent's marginal).
-    pub sigma: f32,
-    /// KL(q_ψ(u|o) ‖ N(0, I)) of the messages, nats (the bit-rate proxy); 0 without the
-    /// bottleneck, whose messages are deterministic.
-    pub kl: f32,
-    /// Noise-prediction loss of the denoiser.
-    pub diffusion_loss: f32,
-    /// Error of the belief the actor acted on against the EMA target latent, both standardised:
-    /// the root mean square over dimensions, averaged over samples (0: exact; ≈ √2 for a
-    /// belief drawn independently of z from its marginal).
-    pub belief_error: f32,
-    /// Belief error on the samples whose g is in the top 10%.
-    pub belief_error_top: f32,
-    /// With `eva.compare_uniform`: flow-belief errors on the same held-out states of the
-    /// value-weighted denoiser and of its uniformly trained twin ([`super::twin`]).
-    pub held_out: Option<HeldOutErrors>,
-}
-
-/// Belief errors (as [`EvaStats::belief_error`]) of two denoisers on the same held-out states.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct HeldOutErrors {
-    /// The run's denoiser (trained ∝ w), all held-out samples.
-    pub weighted: f32,
-    /// The run's denoiser on the held-out samples whose g is in the top 10%.
-    pub weighted_top: f32,
-    /// The uniformly trained twin, all held-out samples.
-    pub uniform: f32,
-    /// The twin on the top-10%-g held-out samples.
-    pub uniform_top: f32,
-}
+pub use stats::{EvaStats, HeldOutErrors};
+use stats::{mean, overall_and_top, rms_distance, share};
 
 /// What the channel did to one rollout's samples: each sample's observation `[S × obs_dim]`
 /// (samples are env-major, so sample k's team is rows N·⌊k/N⌋ ..+ N) and its receptions
@@ -379,149 +332,6 @@ impl EvaGen {
             .collect();
         overall_and_top(&errors, g)
     }
-
-    /// The diffusion inputs of replay samples `picks` (indices into the replay's rollouts laid
-    /// end to end): their latents standardised by the current moments `[b × d]` and their
-    /// conditions `[b × cond_dim]`, rebuilt from what each sample heard with the current
-    /// messenger (its quantised messages straight-through, detached unless `end_to_end`).
-    fn replay_batch(&self, picks: &[usize], end_to_end: bool) -> (Tensor<2>, Tensor<2>) {
-        let (n, od, md, d, b) = (self.n, self.obs_dim, self.c.msg_dim, self.c.latent_dim, picks.len());
-        let per = self.replay[0].w.len();
-        let mut batch = Heard::default();
-        let (mut z, mut team) = (Vec::with_capacity(b * d), Vec::with_capacity(b * n * od));
-        for &k in picks {
-            let (r, i) = (&self.replay[k / per], k % per);
-            let h = &r.heard;
-            z.extend_from_slice(&r.z[i * d..(i + 1) * d]);
-            batch.obs.extend_from_slice(&h.obs[i * od..(i + 1) * od]);
-            team.extend_from_slice(&h.obs[(i / n) * n * od..(i / n + 1) * n * od]);
-            batch.mix.extend_from_slice(&h.mix[i * n..(i + 1) * n]);
-            batch.noise.extend_from_slice(&h.noise[i * md..(i + 1) * md]);
-            batch.fraction.push(h.fraction[i]);
-        }
-        self.latents.standardise(&mut z);
-        let t = |v: Vec<f32>, f: usize| {
-            let rows = v.len() / f;
-            Tensor::<2>::from_data(TensorData::new(v, [rows, f]), &self.train_device)
-        };
-        let messages = quantise_straight_through(self.vib.encode(t(team, od)).mean, self.bits);
-        let messages = if end_to_end { messages } else { messages.detach() };
-        let mix = t(batch.mix, n).reshape([b, 1, n]);
-        let context = mix.matmul(messages.reshape([b, n, md])).reshape([b, md]) + t(batch.noise, md);
-        (t(z, d), Tensor::cat(vec![t(batch.obs, od), context, t(batch.fraction, 1)], 1))
-    }
-
-    /// `aux_updates` noise-prediction steps on replay samples drawn ∝ w (Eqs. 13–15); the mean
-    /// loss. Without the bottleneck the loss also trains the messenger, end to end through the
-    /// quantised messages (straight-through), otherwise the messages are constants here.
-    fn train_denoiser(&mut self) -> Result<f32, Error> {
-        let (d, b) = (self.c.latent_dim, self.c.aux_batch);
-        let all: Vec<f32> = self.replay.iter().flat_map(|r| r.w.iter().copied()).collect();
-        let sampler = WeightedSampler::new(&all);
-        let end_to_end = self.kinds.messages == CibKind::Deterministic;
-        let mut total = 0.0;
-        for _ in 0..self.c.aux_updates {
-            let picks = sampler.sample_n(b, &mut self.rng);
-            let (z, cond) = self.replay_batch(&picks, end_to_end);
-            let (steps, eps) = draw_steps_and_noise(&mut self.rng, b, d, self.c.diffusion_steps);
-            let eps = Tensor::<2>::from_data(TensorData::new(eps, [b, d]), &self.train_device);
-            let loss = noise_prediction_loss(&self.denoiser, z, cond, &steps, eps)?;
-            total += loss.clone().into_scalar::<f32>();
-            let mut grads = loss.backward();
-            let denoiser_grads = GradientsParams::from_module(&mut grads, &self.denoiser);
-            self.denoiser = self.denoiser_optim.step(self.c.aux_lr, self.denoiser.clone(), denoiser_grads);
-            if end_to_end {
-                let vib_grads = GradientsParams::from_module(&mut grads, &self.vib);
-                self.vib = self.vib_optim.step(self.c.aux_lr, self.vib.clone(), vib_grads);
-            }
-        }
-        Ok(total / self.c.aux_updates as f32)
-    }
-
-    /// With the twin: the flow-belief errors of the denoiser and of the twin on up to
-    /// [`HELD_OUT`] evenly spaced samples of the newest replay rollout (this iteration's, which
-    /// neither has trained on), overall and on those whose g (`g`, per rollout sample) is in the
-    /// top 10%.
-    fn held_out_errors(&self, g: &[f32]) -> Result<Option<HeldOutErrors>, Error> {
-        let Some(twin) = &self.twin else { return Ok(None) };
-        let d = self.c.latent_dim;
-        let per = g.len();
-        let count = per.min(HELD_OUT);
-        let rows: Vec<usize> = (0..count).map(|k| k * per / count).collect();
-        let offset = (self.replay.len() - 1) * per;
-        let picks: Vec<usize> = rows.iter().map(|i| offset + i).collect();
-        let (z, cond) = self.replay_batch(&picks, false);
-        let z = host(z);
-        let g: Vec<f32> = rows.iter().map(|&i| g[i]).collect();
-        let errors = |beliefs: Vec<f32>| -> Vec<f32> {
-            beliefs.chunks_exact(d).zip(z.chunks_exact(d)).map(|(b, z)| rms_distance(b, z)).collect()
-        };
-        let weighted = errors(flow_beliefs(&self.sampler, &self.denoiser, cond.clone())?);
-        let uniform = errors(flow_beliefs(&self.sampler, &twin.denoiser, cond)?);
-        let (w, w_top) = overall_and_top(&weighted, &g);
-        let (u, u_top) = overall_and_top(&uniform, &g);
-        Ok(Some(HeldOutErrors { weighted: w, weighted_top: w_top, uniform: u, uniform_top: u_top }))
-    }
-
-    /// With the twin: as many diffusion steps as the denoiser's, on uniform replay samples.
-    fn train_twin(&mut self) -> Result<(), Error> {
-        let Some(mut twin) = self.twin.take() else { return Ok(()) };
-        let len = self.replay.len() * self.replay[0].w.len();
-        for _ in 0..self.c.aux_updates {
-            let picks = twin.picks(self.c.aux_batch, len);
-            let (z, cond) = self.replay_batch(&picks, false);
-            twin.train_step(z, cond, self.c.aux_lr, self.c.diffusion_steps)?;
-        }
-        self.twin = Some(twin);
-        Ok(())
-    }
-
-    /// `aux_updates` CIB steps (Eq. 19) on uniform rollout samples with targets `y`; the mean
-    /// KL. Only with the bottleneck: without it the messenger has no value target.
-    fn train_messenger(&mut self, y: &[f32]) -> Result<f32, Error> {
-        let (od, md, b) = (self.obs_dim, self.c.msg_dim, self.c.aux_batch);
-        let mut total = 0.0;
-        for _ in 0..self.c.aux_updates {
-            let (mut obs, mut target) = (Vec::with_capacity(b * od), Vec::with_capacity(b));
-            for _ in 0..b {
-                let i = self.rng.random_range(0..y.len());
-                obs.extend_from_slice(&self.record.heard.obs[i * od..(i + 1) * od]);
-                target.push(y[i]);
-            }
-            let eps: Vec<f32> = (0..b * md).map(|_| self.rng.sample(StandardNormal)).collect();
-            let t = |v: Vec<f32>, f: usize| {
-                Tensor::<2>::from_data(TensorData::new(v, [b, f]), &self.train_device)
-            };
-            let loss = self.vib.loss(t(obs, od), t(target, 1), t(eps, md))?;
-            total += loss.kl.into_scalar::<f32>();
-            let grads = GradientsParams::from_grads(loss.total.backward(), &self.vib);
-            self.vib = self.vib_optim.step(self.c.aux_lr, self.vib.clone(), grads);
-        }
-        Ok(total / self.c.aux_updates as f32)
-    }
-}
-
-fn mean(v: &[f32]) -> f32 {
-    v.iter().sum::<f32>() / v.len().max(1) as f32
-}
-
-/// Root mean square over dimensions of `a − b`.
-fn rms_distance(a: &[f32], b: &[f32]) -> f32 {
-    (a.iter().zip(b).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() / a.len().max(1) as f32).sqrt()
-}
-
-/// Mean of `errors` overall and over the samples whose `g` is in the top 10%.
-fn overall_and_top(errors: &[f32], g: &[f32]) -> (f32, f32) {
-    let mut sorted = g.to_vec();
-    sorted.sort_by(f32::total_cmp);
-    let threshold = sorted[(sorted.len() * 9) / 10];
-    let top: Vec<f32> = errors.iter().zip(g).filter(|&(_, &g)| g >= threshold).map(|(e, _)| *e).collect();
-    (mean(errors), mean(&top))
-}
-
-/// Share of `v` below `limit`.
-fn share(v: &[f32], limit: f32) -> f32 {
-    v.iter().filter(|&&x| x < limit).count() as f32 / v.len().max(1) as f32
 }
 
 #[cfg(test)]
