@@ -156,4 +156,14 @@ pub enum EnvError {
     /// The options describe an environment that cannot be built.
     #[error("invalid environment configuration: {0}")]
     InvalidConfig(String),
+    /// A data file (a map or unit definition) is unreadable or malformed.
+    #[error("{file}: {field}: {problem}")]
+    File {
+        /// The file (a path, or the name of a file built into the crate).
+        file: String,
+        /// The field at fault, e.g. `groups[1].units`.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
 }

@@ -17,7 +17,7 @@ impl EnvOptions {
     /// The options that change how env `name` plays, where they differ from the defaults (e.g.
     /// `collisions=push` for a combat env; `None` under the defaults or when its suite has none).
     pub fn label_for(&self, name: &str) -> Option<String> {
-        combat::preset_names().iter().any(|n| n == name).then(|| self.combat.rules_label()).flatten()
+        combat::handles(name).then(|| self.combat.rules_label()).flatten()
     }
 }
 
@@ -91,9 +91,10 @@ mod tests {
 
     #[test]
     fn options_label_only_the_suite_they_belong_to() {
-        let push = combat::CombatOptions { collisions: combat::Collisions::Push, ..Default::default() };
-        let options = EnvOptions { combat: push };
-        assert_eq!(options.label_for("3m/CBC").as_deref(), Some("collisions=push"));
+        let smaclite = combat::CombatOptions { enemy_ai: combat::EnemyAi::AttackMove, ..Default::default() };
+        let options = EnvOptions { combat: smaclite };
+        assert_eq!(options.label_for("3m/CBC").as_deref(), Some("enemy_ai=attack_move"));
+        assert_eq!(options.label_for("maps/mine.json/CBC").as_deref(), Some("enemy_ai=attack_move"));
         assert_eq!(options.label_for("pass/CRB"), None, "combat rules do not change a GridWorld");
         assert_eq!(EnvOptions::default().label_for("3m/CBC"), None);
     }

@@ -1,51 +1,68 @@
-//! SMAC-style combat: 2m_vs_1z, 3m and 8m without StarCraft II, with the paper's stressors.
+//! SMAC-style combat without StarCraft II: SMAClite's rules tick for tick, its units and maps,
+//! with the EVA-Gen paper's stressors on top.
 //!
-//! Like SMAClite and JaxMARL's SMAX, the battles are simulated here (docs/specs.md §2): a continuous
-//! 32 × 32 map with the maps' pathable areas ([`Terrain`]), SMAC's unit statistics
-//! ([`UnitKind::stats`]), [`STEP_MUL`] = 8 ticks of [`TICK`] = 1/16 s per agent step, SMAC's
-//! scripted enemy (attack-move), and SMAC's agent interface: action ids and masks,
-//! observation and state layouts ([`Layout`]).
+//! The battle is SMAClite's (uoe-agents/smaclite at `0d6abbe`, numpy ORCA;
+//! `research/smaclite.md`), reproduced bit for bit: a test replays SMAClite's own recorded
+//! episodes from reset on their seeds and actions and matches every tick (positions and
+//! velocities in numpy's float32/float64 arithmetic, hp, shields, cooldowns, energy, targets,
+//! deaths) and every step's observation, state, mask, reward and termination ([`replay`]).
+//! One tick runs, in SMAClite's order, [`targeting`] (commands, enemy target picking),
+//! [`orca`] (collision avoidance, with [`walls`] for the terrain), the shuffle of SMAClite's
+//! PCG64 stream ([`rng`]) and each unit's game step ([`damage`]), over the [`world`]'s units.
+//! Units and maps are data in SMAClite's JSON formats ([`unit_type`], [`map`], [`terrain`]):
+//! SMAClite's nine units and twelve maps and the paper's 2m_vs_1z, 3m and 8m are built in, and
+//! a user's map file loads by path.
 //!
-//! Group fights follow SMAClite's rules by default ([`CombatOptions`]): ORCA collision
-//! avoidance, in which a firing unit holds its ground and others walk around it
-//! ([`Collisions::Orca`]), and SMAClite's attack-move targeting ([`EnemyAi::AttackMove`]).
-//! This suite's first rules stay available for comparison: overlapping units pushed apart
-//! ([`Collisions::Push`]) and an enemy that sticks to its target ([`EnemyAi::Retarget`]).
+//! Registry names are `<map>/<preset>`: a built-in map ([`map::MapInfo::built_in_names`]) or a
+//! path to a map file ending in `.json`, and a preset of the paper's Table 2 (CBC, OCC-L, NOI-L,
+//! DEC-L, DPD, FULL: the sparse reward with occlusion σ, noise D and decoys C, [`stressors`]) or
+//! `dense` (SMAClite's own reward, no stressors). Episodes are truncated at SMAC's step limit
+//! (SMAClite has none).
 //!
-//! Rewards ([`RewardMode`]): the paper and MACE use the **sparse** reward, 0 on every step and
-//! +200 on a win (MACE `StarCraft2_Env.py` with `--reward_sparse`); SMAC's scaled dense reward
-//! is available too. A timeout truncates the episode (MACE marks it `bad_transition`).
-//!
-//! Stressors (the paper's Table 2; [`Perception`] and [`CombatConfig::decoys`]): occlusion σ,
-//! noise D and decoys C. Registry names are `<map>/<preset>` with the presets CBC, OCC-L,
-//! NOI-L, DEC-L, DPD and FULL, plus `<map>/dense` (no stressors, SMAC's dense reward).
+//! Where this departs from SMAClite, each by name:
+//! - [`EnemyAi::Retarget`] on 2m_vs_1z under the default [`EnemyAi::Auto`] (SMAClite's enemy
+//!   cannot be kited there, SMAC's can; [`EnemyAi`]);
+//! - the paper's stressors and its sparse reward (off in `dense`);
+//! - SMAC's step limits;
+//! - `reset` clears the last actions in the state (SMAClite keeps the previous episode's, so a
+//!   reused env's first state would depend on the episode before; replaying an episode from its
+//!   seed needs it cleared);
+//! - where SMAClite would crash (a fraction over a zero maximum, a colossus beam with nobody
+//!   near its target) this writes 0 or hits nobody;
+//! - above 80 units on one plane SMAClite's KD-tree returns neighbours in tree order, this in
+//!   id order ([`neighbours`]); no built-in map comes near.
 
-mod ai;
-mod encode;
+pub mod damage;
+pub mod encode;
 mod env;
-mod geom;
-mod maps;
-mod orca;
+pub mod json;
+pub mod map;
+pub mod neighbours;
+pub mod num;
+pub mod orca;
 mod render;
+pub mod replay;
+pub mod rng;
 mod scripted;
-mod separation;
-mod stressors;
-mod units;
-mod world;
+pub mod stressors;
+pub mod targeting;
+pub mod terrain;
+pub mod unit_type;
+pub mod walls;
+pub mod world;
 
 pub use encode::{
     ATTACK_0, DIRECTIONS, Layout, MOVE_AMOUNT, MOVE_NORTH, NOOP, SHOOT_RANGE, SIGHT_RANGE, STOP,
 };
 pub use env::{CombatEnv, METRICS};
-pub use geom::Vec2;
-pub use maps::{AttackPoint, MAP_SIZE, MapId, Scenario, Spawn, Terrain};
+pub use map::{Faction, MapInfo};
 pub use scripted::Script;
 pub use stressors::Perception;
-pub use units::{Command, Team, Unit};
-pub use units::{STEP_MUL, TICK, TICKS_PER_SECOND, UnitKind, UnitStats};
+pub use world::{STEP_MUL, TICK, TICKS_PER_SECOND, Unit, World};
 
-use crate::env::EnvError;
-use crate::env::MultiAgentEnv;
+use std::path::Path;
+
+use crate::env::{EnvError, MultiAgentEnv};
 
 /// Reward paid on a win in sparse mode (MACE: `reward_win = 200`, unscaled).
 pub const SPARSE_WIN_REWARD: f32 = 200.0;
@@ -57,32 +74,36 @@ pub const MAX_DECOYS: usize = 32;
 pub const DENSE_PRESET: &str = "dense";
 
 /// How units keep out of each other (`combat.collisions`).
+///
+/// Only SMAClite's ORCA is left. The suite's first rule, `push` (overlaps pushed apart after
+/// moving, SMAX's), and the in-between ORCA variant with look-ahead and a separation pass were
+/// removed with issue 29: under SMAClite's tick they would no longer reproduce the trajectories
+/// they were kept for, and SMAClite needs neither.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Collisions {
-    /// SMAClite's: ORCA collision avoidance; units that stand (firing, stopped) are never moved.
+    /// SMAClite's ORCA: standing units are never moved, walls are obstacle lines.
     #[default]
     Orca,
-    /// Overlapping units are pushed apart after moving, half the overlap each (SMAX's rule).
-    Push,
 }
 
 /// How the scripted enemy picks its targets (`combat.enemy_ai`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EnemyAi {
-    /// [`EnemyAi::AttackMove`] on 3m and 8m, [`EnemyAi::Retarget`] on 2m_vs_1z: under
+    /// [`EnemyAi::Retarget`] on 2m_vs_1z, [`EnemyAi::AttackMove`] everywhere else. Under
     /// SMAClite's rule a zealot chasing a marine that runs off (out of its 0.975 reach) drops it
     /// only to take the nearest marine within its scan range of 5.375 again, which is still the
     /// runner (both move at 3.15), while the marine shooting it stands at its 5.875 reach, out
-    /// of scan range: the zealot never turns, so kiting cannot win (0 of 100 scripted episodes).
-    /// SMAC's 2m_vs_1z is won by exactly that alternation, as SC2's zealot turns on its attacker.
+    /// of scan range: the zealot never turns, so kiting cannot win. SMAC's 2m_vs_1z is won by
+    /// exactly that alternation, as SC2's zealot turns on its attacker; the paper's 2m_vs_1z
+    /// results assume it.
     #[default]
     Auto,
-    /// SMAClite's attack-move: keep an attacker, drop a target out of reach, else take the
-    /// nearest ally in scan range.
+    /// SMAClite's attack-move.
     AttackMove,
-    /// Stick to a target while it is in sight; turn on an attacker after 1 s of chasing.
+    /// This suite's first rule (not SMAClite's): stick to a target while it is in sight, turn
+    /// on an attacker after 1 s of chasing ([`targeting`]).
     Retarget,
 }
 
@@ -91,7 +112,6 @@ impl Collisions {
     pub fn name(self) -> &'static str {
         match self {
             Collisions::Orca => "orca",
-            Collisions::Push => "push",
         }
     }
 }
@@ -106,12 +126,12 @@ impl EnemyAi {
         }
     }
 
-    /// The rule played on `map` ([`EnemyAi::Auto`] resolved).
-    pub fn on(self, map: MapId) -> EnemyAi {
-        match (self, map) {
-            (EnemyAi::Auto, MapId::TwoMarinesVsZealot) => EnemyAi::Retarget,
-            (EnemyAi::Auto, _) => EnemyAi::AttackMove,
-            (rule, _) => rule,
+    /// The rule played on the map named `map` ([`EnemyAi::Auto`] resolved).
+    pub fn on(self, map: &str) -> EnemyAi {
+        match self {
+            EnemyAi::Auto if map == "2m_vs_1z" => EnemyAi::Retarget,
+            EnemyAi::Auto => EnemyAi::AttackMove,
+            rule => rule,
         }
     }
 }
@@ -129,19 +149,12 @@ pub struct CombatOptions {
 }
 
 impl CombatOptions {
-    /// The rules where they differ from the defaults, e.g. `collisions=push, enemy_ai=retarget`
-    /// (`None` under the defaults); the scripted policy is left out, as it plays no part in a
-    /// run's training or evaluation.
+    /// The rules where they differ from the defaults, e.g. `enemy_ai=attack_move` (`None`
+    /// under the defaults); the scripted policy is left out, as it plays no part in a run's
+    /// training or evaluation.
     pub fn rules_label(&self) -> Option<String> {
         let default = CombatOptions::default();
-        let parts: Vec<String> = [
-            (self.collisions != default.collisions).then(|| format!("collisions={}", self.collisions.name())),
-            (self.enemy_ai != default.enemy_ai).then(|| format!("enemy_ai={}", self.enemy_ai.name())),
-        ]
-        .into_iter()
-        .flatten()
-        .collect();
-        (!parts.is_empty()).then(|| parts.join(", "))
+        (self.enemy_ai != default.enemy_ai).then(|| format!("enemy_ai={}", self.enemy_ai.name()))
     }
 }
 
@@ -153,32 +166,30 @@ pub enum RewardMode {
         /// Reward of a win.
         win: f32,
     },
-    /// SMAC's default: `|damage + 10 · kills|` plus 200 on a win, scaled by 20 / max_reward
-    /// (`reward_only_positive`, `reward_scale`; docs/specs.md §2.7), so a perfect episode sums to 20.
+    /// SMAClite's: damage (shield and hp) to enemies, +10 per kill, +200 on a win, over
+    /// `max_reward / 20`, so a perfect episode sums to 20 (hp regeneration and resurrections
+    /// can push it past).
     Dense,
 }
 
 /// Options of one combat environment.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct CombatConfig {
     /// The map.
-    pub map: MapId,
+    pub map: MapInfo,
     /// Reward mode.
     pub reward: RewardMode,
-    /// Occlusion σ: probability that a visible observation row is dropped.
+    /// Occlusion σ: probability that a seen observation row is dropped.
     pub occlusion: f32,
     /// Noise D: std of the Gaussian noise on continuous observed features.
     pub noise: f32,
     /// Decoys C.
     pub decoys: usize,
-    /// Step limit after which an episode is truncated (SMAC `smac_maps.py`: 150 / 60 / 120).
+    /// Step limit after which an episode is truncated (the map's, SMAC's by default).
     pub episode_limit: usize,
     /// Total decoy reward (every decoy destroyed) as a share of the win reward; below 1.
     pub decoy_share: f32,
-    /// Whether weapon cooldowns restart with SMAX's random jitter of U(−1, 2) ticks (the only
-    /// randomness of a battle besides the shuffled firing order and the attack point).
-    pub cooldown_jitter: bool,
-    /// Collisions, enemy targeting and the scripted policy.
+    /// Enemy targeting and the scripted policy.
     pub options: CombatOptions,
 }
 
@@ -193,28 +204,41 @@ const PRESETS: [(&str, f32, f32, usize); 6] = [
 ];
 
 impl CombatConfig {
-    /// `map` with the sparse reward and no stressors (the CBC preset).
-    pub fn clean(map: MapId) -> Self {
+    /// `map` with SMAClite's dense reward and no stressors: SMAClite itself (with
+    /// [`EnemyAi::AttackMove`]).
+    pub fn smaclite(map: MapInfo) -> Self {
         CombatConfig {
+            episode_limit: map.episode_limit,
             map,
-            reward: RewardMode::Sparse { win: SPARSE_WIN_REWARD },
+            reward: RewardMode::Dense,
             occlusion: 0.0,
             noise: 0.0,
             decoys: 0,
-            episode_limit: map.scenario().episode_limit,
             decoy_share: DEFAULT_DECOY_SHARE,
-            cooldown_jitter: true,
-            options: CombatOptions::default(),
+            options: CombatOptions { enemy_ai: EnemyAi::AttackMove, ..CombatOptions::default() },
         }
     }
 
-    /// The preset `name` of `map`: a Table 2 row or [`DENSE_PRESET`].
-    pub fn preset(map: MapId, name: &str) -> Option<Self> {
+    /// The preset `name` of `map`: a Table 2 row or [`DENSE_PRESET`], with the default options.
+    pub fn preset(map: MapInfo, name: &str) -> Option<Self> {
+        let base = CombatConfig { options: CombatOptions::default(), ..Self::smaclite(map) };
         if name == DENSE_PRESET {
-            return Some(CombatConfig { reward: RewardMode::Dense, ..Self::clean(map) });
+            return Some(base);
         }
         let &(_, occlusion, noise, decoys) = PRESETS.iter().find(|p| p.0 == name)?;
-        Some(CombatConfig { occlusion, noise, decoys, ..Self::clean(map) })
+        Some(CombatConfig {
+            reward: RewardMode::Sparse { win: SPARSE_WIN_REWARD },
+            occlusion,
+            noise,
+            decoys,
+            ..base
+        })
+    }
+
+    /// The same battle with every stressor off: SMAClite's dense reward, no occlusion, noise or
+    /// decoys.
+    pub fn without_stressors(&self) -> Self {
+        CombatConfig { reward: RewardMode::Dense, occlusion: 0.0, noise: 0.0, decoys: 0, ..self.clone() }
     }
 
     /// Checks every option; `name` labels the error.
@@ -247,19 +271,49 @@ impl CombatConfig {
     }
 }
 
-/// Every combat registry name.
+/// The preset names of every map: the Table 2 rows, then [`DENSE_PRESET`].
+pub fn presets() -> impl Iterator<Item = &'static str> + Clone {
+    PRESETS.iter().map(|p| p.0).chain([DENSE_PRESET])
+}
+
+/// Every combat registry name: each built-in map with each preset.
 pub fn preset_names() -> Vec<String> {
-    let presets = PRESETS.iter().map(|p| p.0).chain([DENSE_PRESET]);
-    MapId::ALL.iter().flat_map(|m| presets.clone().map(move |p| format!("{}/{p}", m.name()))).collect()
+    MapInfo::built_in_names().flat_map(|m| presets().map(move |p| format!("{m}/{p}"))).collect()
+}
+
+/// Whether `name` is a combat name: `<built-in map>/<preset>` or `<path>.json/<preset>`.
+pub fn handles(name: &str) -> bool {
+    name.rsplit_once('/')
+        .is_some_and(|(map, _)| map.ends_with(".json") || MapInfo::built_in_names().any(|m| m == map))
 }
 
 /// Builds the combat env registered as `name` with `options`, or `None` if the name is not a
-/// combat one.
+/// combat one (a map file that does not load, or an unknown preset of one, is an error).
 pub fn build(name: &str, options: &CombatOptions) -> Option<Result<Box<dyn MultiAgentEnv>, EnvError>> {
-    let (map, preset) = name.split_once('/')?;
-    let map = *MapId::ALL.iter().find(|m| m.name() == map)?;
-    let config = CombatConfig { options: *options, ..CombatConfig::preset(map, preset)? };
-    Some(CombatEnv::new(name, config).map(|e| Box::new(e) as Box<dyn MultiAgentEnv>))
+    let (map_name, preset) = name.rsplit_once('/')?;
+    let from_file = map_name.ends_with(".json");
+    let map = if from_file {
+        match MapInfo::from_file(Path::new(map_name)) {
+            Ok(m) => m,
+            Err(e) => return Some(Err(e)),
+        }
+    } else {
+        MapInfo::built_in(map_name)?
+    };
+    match CombatConfig::preset(map, preset) {
+        Some(config) => {
+            let config = CombatConfig { options: *options, ..config };
+            Some(CombatEnv::new(name, config).map(|e| Box::new(e) as Box<dyn MultiAgentEnv>))
+        }
+        None if from_file => {
+            let valid: Vec<&str> = presets().collect();
+            Some(Err(EnvError::InvalidConfig(format!(
+                "{name}: unknown preset `{preset}`; valid: {}",
+                valid.join(", ")
+            ))))
+        }
+        None => None,
+    }
 }
 
 #[cfg(test)]
@@ -268,46 +322,51 @@ mod tests {
 
     #[test]
     fn rules_label_names_only_the_rules_that_differ_from_the_defaults() {
-        for c in [Collisions::Orca, Collisions::Push] {
-            assert_eq!(serde_json::to_value(c).unwrap(), c.name(), "{c:?}");
-        }
+        assert_eq!(serde_json::to_value(Collisions::Orca).unwrap(), "orca");
         for e in [EnemyAi::Auto, EnemyAi::AttackMove, EnemyAi::Retarget] {
             assert_eq!(serde_json::to_value(e).unwrap(), e.name(), "{e:?}");
         }
         assert_eq!(CombatOptions::default().rules_label(), None);
         let scripted = CombatOptions { script: Script::StandStill, ..CombatOptions::default() };
         assert_eq!(scripted.rules_label(), None, "the scripted policy is no rule");
-        let first = CombatOptions { collisions: Collisions::Push, enemy_ai: EnemyAi::Retarget, ..scripted };
-        assert_eq!(first.rules_label().as_deref(), Some("collisions=push, enemy_ai=retarget"));
-        let push = CombatOptions { collisions: Collisions::Push, ..CombatOptions::default() };
-        assert_eq!(push.rules_label().as_deref(), Some("collisions=push"));
+        let smaclite = CombatOptions { enemy_ai: EnemyAi::AttackMove, ..scripted };
+        assert_eq!(smaclite.rules_label().as_deref(), Some("enemy_ai=attack_move"));
+        assert!(serde_json::from_str::<Collisions>("\"push\"").is_err(), "push was removed");
+        assert_eq!(EnemyAi::Auto.on("2m_vs_1z"), EnemyAi::Retarget);
+        assert_eq!(EnemyAi::Auto.on("3m"), EnemyAi::AttackMove);
     }
 
     #[test]
     fn presets_carry_table_2_values() {
-        let full = CombatConfig::preset(MapId::EightMarines, "FULL").unwrap();
+        let map = || MapInfo::built_in("8m").unwrap();
+        let full = CombatConfig::preset(map(), "FULL").unwrap();
         assert_eq!((full.occlusion, full.noise, full.decoys), (0.3, 0.1, 10));
-        let dpd = CombatConfig::preset(MapId::ThreeMarines, "DPD").unwrap();
+        let dpd = CombatConfig::preset(map(), "DPD").unwrap();
         assert_eq!((dpd.occlusion, dpd.noise, dpd.decoys), (0.1, 0.1, 0));
-        assert_eq!(CombatConfig::preset(MapId::ThreeMarines, "dense").unwrap().reward, RewardMode::Dense);
-        assert!(CombatConfig::preset(MapId::ThreeMarines, "GUD").is_none());
-        assert_eq!(preset_names().len(), 3 * 7);
+        assert_eq!(CombatConfig::preset(map(), "dense").unwrap().reward, RewardMode::Dense);
+        assert_eq!(CombatConfig::preset(map(), "CBC").unwrap().reward, RewardMode::Sparse { win: 200.0 });
+        assert!(CombatConfig::preset(map(), "GUD").is_none());
+        assert_eq!(preset_names().len(), 15 * 7);
         assert!(preset_names().contains(&"2m_vs_1z/OCC-L".to_string()));
+        assert!(preset_names().contains(&"MMM2/dense".to_string()));
+        assert!(
+            handles("3m/CBC") && handles("my/maps/x.json/FULL") && !handles("pass/CRB") && !handles("3m")
+        );
     }
 
     #[test]
     fn invalid_options_are_errors_that_name_them() {
-        let base = CombatConfig::clean(MapId::ThreeMarines);
+        let base = CombatConfig::preset(MapInfo::built_in("3m").unwrap(), "CBC").unwrap();
         let bad = [
-            CombatConfig { occlusion: 1.5, ..base },
-            CombatConfig { noise: f32::NAN, ..base },
-            CombatConfig { decoys: MAX_DECOYS + 1, ..base },
-            CombatConfig { episode_limit: 0, ..base },
-            CombatConfig { decoy_share: 1.0, ..base },
-            CombatConfig { reward: RewardMode::Sparse { win: 0.0 }, ..base },
+            CombatConfig { occlusion: 1.5, ..base.clone() },
+            CombatConfig { noise: f32::NAN, ..base.clone() },
+            CombatConfig { decoys: MAX_DECOYS + 1, ..base.clone() },
+            CombatConfig { episode_limit: 0, ..base.clone() },
+            CombatConfig { decoy_share: 1.0, ..base.clone() },
+            CombatConfig { reward: RewardMode::Sparse { win: 0.0 }, ..base.clone() },
         ];
-        for (config, word) in bad.iter().zip(["occlusion", "noise", "decoys", "limit", "share", "win"]) {
-            let err = CombatEnv::new("3m/x", *config).expect_err("must fail");
+        for (config, word) in bad.into_iter().zip(["occlusion", "noise", "decoys", "limit", "share", "win"]) {
+            let err = CombatEnv::new("3m/x", config).expect_err("must fail");
             assert!(err.to_string().contains(word) && err.to_string().contains("3m/x"), "{err}");
         }
         assert!(base.validate("3m/CBC").is_ok());

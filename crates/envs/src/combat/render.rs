@@ -3,9 +3,7 @@
 
 use image::{Rgb, RgbImage};
 
-use super::geom::Vec2;
-use super::maps::{MAP_SIZE, Terrain};
-use super::units::{Team, Unit};
+use super::world::World;
 use crate::render::{draw_line, fill_circle, fill_rect};
 
 /// Pixels per map unit: a marine (radius 0.375) is a disc 15 px across, a 640 px frame.
@@ -33,9 +31,9 @@ pub(super) const LEGEND: &[(&str, [u8; 3])] = &[
     ("enemy shot", ENEMY_SHOT.0),
 ];
 
-/// Pixel coordinates of map point `p` (north is up).
-fn pixel(p: Vec2) -> (f32, f32) {
-    (p.x * SCALE, (MAP_SIZE - p.y) * SCALE)
+/// Pixel coordinates of map point `p` on a map `height` high (north is up).
+fn pixel(p: [f32; 2], height: f32) -> (f32, f32) {
+    (p[0] * SCALE, (height - p[1]) * SCALE)
 }
 
 /// Height of a health or shield bar in pixels.
@@ -48,44 +46,47 @@ fn bar(img: &mut RgbImage, (x, y): (f32, f32), w: f32, fraction: f32, colour: Rg
     fill_rect(img, x, y, (w as f32 * fraction).round() as i64, h, colour);
 }
 
-/// The frame of `units` on `terrain`.
-pub(super) fn frame(units: &[Unit], terrain: Terrain) -> RgbImage {
-    let side = (MAP_SIZE * SCALE) as u32;
-    let mut img = RgbImage::from_pixel(side, side, CLIFF);
+/// The frame of `world`'s battle.
+pub(super) fn frame(world: &World) -> RgbImage {
+    let map = &world.map;
+    let (w, h) = (map.width, map.height);
+    let mut img = RgbImage::from_pixel((w as f32 * SCALE) as u32, (h as f32 * SCALE) as u32, CLIFF);
     let cell = SCALE as i64;
-    for cx in 0..MAP_SIZE as i64 {
-        for cy in 0..MAP_SIZE as i64 {
-            if terrain.pathable(Vec2::new(cx as f32 + 0.5, cy as f32 + 0.5)) {
-                let top = (MAP_SIZE as i64 - 1 - cy) * cell;
-                fill_rect(&mut img, cx * cell, top, cell, cell, GROUND);
+    for cx in 0..w {
+        for cy in 0..h {
+            if map.terrain.normal(cx, cy) {
+                let top = (h as i64 - 1 - cy as i64) * cell;
+                fill_rect(&mut img, cx as i64 * cell, top, cell, cell, GROUND);
             }
         }
     }
-    let live = || units.iter().filter(|u| u.alive());
-    for u in live() {
+    let height = h as f32;
+    let units = &world.units;
+    let live = || units.iter().enumerate().filter(|(_, u)| u.alive);
+    for (_, u) in live() {
         if let Some(t) = u.fired_at {
-            let colour = if u.team == Team::Ally { ALLY_SHOT } else { ENEMY_SHOT };
-            draw_line(&mut img, pixel(u.pos), pixel(units[usize::from(t)].pos), colour);
+            let colour = if u.is_agent() { ALLY_SHOT } else { ENEMY_SHOT };
+            draw_line(&mut img, pixel(u.pos, height), pixel(units[usize::from(t)].pos, height), colour);
         }
     }
-    for u in live() {
-        let colour = match u.team {
-            Team::Ally => ALLY,
-            Team::Enemy => ENEMY,
-            Team::Decoy => DECOY,
+    for (i, u) in live() {
+        let colour = match (u.is_agent(), u.decoy) {
+            (true, _) => ALLY,
+            (false, false) => ENEMY,
+            (false, true) => DECOY,
         };
-        let (x, y) = pixel(u.pos);
-        fill_circle(&mut img, x, y, u.stats().radius * SCALE, colour);
+        let (x, y) = pixel(u.pos, height);
+        fill_circle(&mut img, x, y, world.ty(i).radius as f32 * SCALE, colour);
     }
     // Bars go above the discs, clear of the centre of a neighbour packed in a spawn group.
-    for u in live() {
-        let s = u.stats();
-        let (x, y) = pixel(u.pos);
-        let r = s.radius * SCALE;
-        let w = (2.0 * r).max(8.0);
-        bar(&mut img, (x - w / 2.0, y - r - 2.0 * BAR), w, u.hp / s.hp, HEALTH);
-        if s.shield > 0.0 {
-            bar(&mut img, (x - w / 2.0, y - r - 3.5 * BAR), w, u.shield / s.shield, SHIELD);
+    for (i, u) in live() {
+        let t = world.ty(i);
+        let (x, y) = pixel(u.pos, height);
+        let r = t.radius as f32 * SCALE;
+        let bw = (2.0 * r).max(8.0);
+        bar(&mut img, (x - bw / 2.0, y - r - 2.0 * BAR), bw, (u.hp / t.hp) as f32, HEALTH);
+        if t.shield > 0.0 {
+            bar(&mut img, (x - bw / 2.0, y - r - 3.5 * BAR), bw, (u.shield / t.shield) as f32, SHIELD);
         }
     }
     img

@@ -1,12 +1,9 @@
-//! Privileged scripted policies (they read the true state) for tests and rendering.
+//! Privileged scripted policies (they read the true state) for tests, rendering and baselines.
 //!
 //! All only ever pick legal actions and ignore decoys (they know which units are real).
 
 use super::encode::{ATTACK_0, DIRECTIONS, Layout, MOVE_NORTH, NOOP, SIGHT_RANGE, STOP};
-use super::geom::Vec2;
-use super::maps::Terrain;
-use super::units::{STEP_MUL, TICK};
-use super::units::{Team, Unit};
+use super::world::{STEP_MUL, TICK, Unit, World};
 
 /// Which scripted policy [`crate::MultiAgentEnv::scripted_actions`] runs (`combat.script`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -18,8 +15,9 @@ pub enum Script {
     /// an enemy engages, then walks towards the first enemy in focus order.
     FocusFire,
     /// Focus fire, but an agent first walks away from a shorter-ranged enemy that is about to
-    /// reach it (kiting). On 2m_vs_1z the zealot then turns on the other marine, which shoots
-    /// it meanwhile; on the marine maps this is plain focus fire.
+    /// reach it (kiting). On 2m_vs_1z the zealot then turns on the other marine (under
+    /// [`super::EnemyAi::Retarget`]), which shoots it meanwhile; on the marine maps this is
+    /// plain focus fire.
     #[default]
     Kite,
     /// Every agent attacks the nearest enemy it may attack, or else walks towards the nearest
@@ -32,25 +30,62 @@ pub enum Script {
 /// What a scripted policy reads of a battle: the true units and the agents' last masks.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Scene<'a> {
-    /// Every unit: agents first (in agent order), then real enemies, then decoys.
-    pub units: &'a [Unit],
-    /// The unit index behind each enemy slot (action `ATTACK_0 + j`).
-    pub slots: &'a [u8],
+    /// The battle.
+    pub world: &'a World,
     /// The agents' masks, `[N × n_actions]`.
     pub avail: &'a [bool],
     /// Sizes of the agents' actions.
     pub layout: &'a Layout,
-    /// The ground.
-    pub terrain: Terrain,
 }
 
-/// How far a unit at full speed walks in one agent step.
-fn step_travel(u: &Unit) -> f32 {
-    u.stats().speed * TICK * STEP_MUL as f32
+/// Euclidean distance between two units.
+fn dist(a: &Unit, b: &Unit) -> f64 {
+    (f64::from(a.pos[0]) - f64::from(b.pos[0])).hypot(f64::from(a.pos[1]) - f64::from(b.pos[1]))
+}
+
+/// `b − a` as a float64 pair.
+fn towards(a: &Unit, b: &Unit) -> [f64; 2] {
+    [f64::from(b.pos[0]) - f64::from(a.pos[0]), f64::from(b.pos[1]) - f64::from(a.pos[1])]
+}
+
+impl Scene<'_> {
+    /// Unit `i`.
+    fn unit(&self, i: usize) -> &Unit {
+        &self.world.units[i]
+    }
+
+    /// The unit of agent `k`.
+    fn agent(&self, k: usize) -> usize {
+        usize::from(self.world.agent_units[k])
+    }
+
+    /// The unit behind enemy slot `j`.
+    fn slot(&self, j: usize) -> usize {
+        usize::from(self.world.slot_units[j])
+    }
+
+    /// Live real enemies (unit indices).
+    fn enemies(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.world.units.len()).filter(|&j| {
+            let u = self.unit(j);
+            u.alive && !u.is_agent() && !u.decoy
+        })
+    }
+
+    /// How far unit `i` walks in one agent step.
+    fn step_travel(&self, i: usize) -> f64 {
+        self.world.ty(i).speed * TICK * STEP_MUL as f64
+    }
+
+    /// Agent `k`'s mask.
+    fn mask(&self, k: usize) -> &[bool] {
+        let na = self.layout.n_actions;
+        &self.avail[k * na..(k + 1) * na]
+    }
 }
 
 /// The legal move of `mask` with the highest `score` of its direction, if any move is legal.
-fn best_move(mask: &[bool], score: impl Fn(Vec2) -> f32) -> Option<usize> {
+fn best_move(mask: &[bool], score: impl Fn([f64; 2]) -> f64) -> Option<usize> {
     DIRECTIONS
         .iter()
         .enumerate()
@@ -60,45 +95,47 @@ fn best_move(mask: &[bool], score: impl Fn(Vec2) -> f32) -> Option<usize> {
         .map(|(d, _)| MOVE_NORTH + d)
 }
 
-/// Live real enemies of `scene`.
-fn enemies<'a>(scene: &Scene<'a>) -> impl Iterator<Item = &'a Unit> {
-    scene.units.iter().filter(|e| e.team == Team::Enemy && e.alive())
-}
-
-/// The shorter-ranged enemy agent `i` should get away from now, if any ([`Script::Kite`]):
+/// The shorter-ranged enemy agent unit `i` should get away from now, if any ([`Script::Kite`]):
 /// the nearest one if it could reach the agent within about a step (sooner if it hunts it).
-fn danger(scene: &Scene<'_>, i: usize) -> Option<Vec2> {
-    let me = &scene.units[i];
-    let s = me.stats();
-    let dist = |e: &&Unit| me.pos.dist(e.pos);
-    enemies(scene)
-        .filter(|e| e.stats().range < s.range)
-        .min_by(|a, b| dist(a).total_cmp(&dist(b)))
-        .filter(|e| {
-            let hunted = if e.target == Some(i as u8) { 0.5 } else { 0.0 };
-            dist(e) < e.stats().reach(s.radius) + step_travel(e) + hunted
+fn danger(scene: &Scene<'_>, i: usize) -> Option<usize> {
+    let me = scene.unit(i);
+    let w = scene.world;
+    let t = w.ty(i);
+    scene
+        .enemies()
+        .filter(|&e| w.ty(e).attack_range < t.attack_range)
+        .min_by(|&a, &b| dist(me, scene.unit(a)).total_cmp(&dist(me, scene.unit(b))))
+        .filter(|&e| {
+            let hunted = if scene.unit(e).target == Some(i as u16) { 0.5 } else { 0.0 };
+            let reach = w.ty(e).attack_range + w.ty(e).radius + t.radius;
+            dist(me, scene.unit(e)) < reach + scene.step_travel(e) + hunted
         })
-        .map(|e| e.pos)
 }
 
-/// The move that takes agent `i` away from `from`, preferring open ground.
-fn retreat(scene: &Scene<'_>, i: usize, from: Vec2, mask: &[bool]) -> Option<usize> {
-    let me = &scene.units[i];
-    let travel = step_travel(me);
-    let terrain = scene.terrain;
-    best_move(mask, |dir| {
-        let next = me.pos + dir * travel;
+/// The move that takes agent `k` (unit `i`) away from unit `from`, preferring open ground.
+fn retreat(scene: &Scene<'_>, k: usize, i: usize, from: usize) -> Option<usize> {
+    let me = scene.unit(i);
+    let travel = scene.step_travel(i);
+    let (x, y) = (f64::from(me.pos[0]), f64::from(me.pos[1]));
+    let f = scene.unit(from);
+    let (fx, fy) = (f64::from(f.pos[0]), f64::from(f.pos[1]));
+    let terrain = &scene.world.map.terrain;
+    best_move(scene.mask(k), |d| {
+        let (nx, ny) = (x + d[0] * travel, y + d[1] * travel);
         // How far one could keep running this way (up to 6).
-        let room = (1..=6).take_while(|&k| terrain.pathable(next + dir * k as f32)).count() as f32;
-        next.dist(from) + 0.5 * room
+        let room = (1..=6)
+            .take_while(|&s| terrain.pathable(nx + d[0] * s as f64, ny + d[1] * s as f64))
+            .count() as f64;
+        (nx - fx).hypot(ny - fy) + 0.5 * room
     })
 }
 
-/// Health and shield one hit of `attacker` would remove from `target` (ignoring overkill).
-fn hit_value(attacker: &Unit, target: &Unit) -> f32 {
-    let (a, t) = (attacker.stats(), target.stats());
-    let per_hit = if target.shield >= a.damage { a.damage } else { a.damage - t.armor };
-    per_hit * f32::from(a.attacks)
+/// Health and shield one shot of unit `a` would remove from unit `t` (ignoring overkill).
+fn hit_value(w: &World, a: usize, t: usize) -> f64 {
+    let (at, tt) = (w.ty(a), w.ty(t));
+    let damage = at.damage_against(tt);
+    let per_hit = if w.units[t].shield >= damage { damage } else { damage - tt.armor };
+    per_hit * f64::from(at.attacks)
 }
 
 /// Writes the scripted action of every agent.
@@ -108,8 +145,8 @@ pub(super) fn act(scene: &Scene<'_>, script: Script, actions: &mut [usize]) {
         Script::Kite => focus_fire(scene, true, actions),
         Script::AttackNearest => attack_nearest(scene, actions),
         Script::StandStill => {
-            for (a, u) in actions.iter_mut().zip(scene.units) {
-                *a = if u.alive() { STOP } else { NOOP };
+            for (k, a) in actions.iter_mut().enumerate() {
+                *a = if scene.unit(scene.agent(k)).alive { STOP } else { NOOP };
             }
         }
     }
@@ -117,22 +154,24 @@ pub(super) fn act(scene: &Scene<'_>, script: Script, actions: &mut [usize]) {
 
 /// [`Script::AttackNearest`].
 fn attack_nearest(scene: &Scene<'_>, actions: &mut [usize]) {
-    let (units, na) = (scene.units, scene.layout.n_actions);
-    for (i, action) in actions.iter_mut().enumerate() {
-        let me = &units[i];
-        let mask = &scene.avail[i * na..(i + 1) * na];
-        let dist = |j: &usize| me.pos.dist(units[usize::from(scene.slots[*j])].pos);
-        let real = |j: &usize| units[usize::from(scene.slots[*j])].team == Team::Enemy;
-        let nearest = (0..scene.slots.len())
-            .filter(real)
-            .filter(|&j| mask[ATTACK_0 + j])
-            .min_by(|a, b| dist(a).total_cmp(&dist(b)));
+    for (k, action) in actions.iter_mut().enumerate() {
+        let i = scene.agent(k);
+        let me = scene.unit(i);
+        let mask = scene.mask(k);
+        let d = |j: &usize| dist(me, scene.unit(scene.slot(*j)));
+        let nearest = (0..scene.layout.n_enemy_slots)
+            .filter(|&j| !scene.unit(scene.slot(j)).decoy && mask[ATTACK_0 + j])
+            .min_by(|a, b| d(a).total_cmp(&d(b)));
         *action = match nearest {
-            _ if !me.alive() => NOOP,
+            _ if !me.alive => NOOP,
             Some(j) => ATTACK_0 + j,
-            None => enemies(scene)
-                .min_by(|a, b| me.pos.dist(a.pos).total_cmp(&me.pos.dist(b.pos)))
-                .and_then(|e| best_move(mask, |dir| dir.dot(e.pos - me.pos)))
+            None => scene
+                .enemies()
+                .min_by(|&a, &b| dist(me, scene.unit(a)).total_cmp(&dist(me, scene.unit(b))))
+                .and_then(|e| {
+                    let v = towards(me, scene.unit(e));
+                    best_move(mask, |dir| dir[0] * v[0] + dir[1] * v[1])
+                })
                 .unwrap_or(STOP),
         };
     }
@@ -140,68 +179,61 @@ fn attack_nearest(scene: &Scene<'_>, actions: &mut [usize]) {
 
 /// [`Script::FocusFire`], or [`Script::Kite`] with `kite`.
 fn focus_fire(scene: &Scene<'_>, kite: bool, actions: &mut [usize]) {
-    let units = scene.units;
+    let w = scene.world;
     let layout = scene.layout;
-    let (n, na) = (layout.n_agents, layout.n_actions);
-    let avail = scene.avail;
-    let enemy = |j: usize| &units[usize::from(scene.slots[j])];
-    let may_attack = |i: usize, j: usize| avail[i * na + ATTACK_0 + j];
-    let live = || units[..n].iter().filter(|u| u.alive());
-    let centre = live().fold(Vec2::default(), |c, u| c + u.pos) * (1.0 / live().count().max(1) as f32);
-    // Live real enemies in focus order: weakest first, then nearest the team's centre. Slot
-    // indices fit in a u8 (`World::new` checks), so fixed arrays hold every slot.
-    let mut order = [0u8; 1 << 8];
-    let mut k = 0;
-    for j in 0..layout.n_enemy_slots {
-        if enemy(j).team == Team::Enemy && enemy(j).alive() {
-            order[k] = j as u8;
-            k += 1;
-        }
-    }
-    let order = &mut order[..k];
-    let key = |j: &u8| {
-        let e = enemy(usize::from(*j));
-        (e.health(), centre.dist(e.pos))
+    let live: Vec<usize> =
+        (0..layout.n_agents).map(|k| scene.agent(k)).filter(|&i| scene.unit(i).alive).collect();
+    let n_live = live.len().max(1) as f64;
+    let centre = live.iter().fold([0.0, 0.0], |c, &i| {
+        [c[0] + f64::from(scene.unit(i).pos[0]) / n_live, c[1] + f64::from(scene.unit(i).pos[1]) / n_live]
+    });
+    let health = |j: usize| scene.unit(j).hp + scene.unit(j).shield;
+    let from_centre = |j: usize| {
+        (f64::from(scene.unit(j).pos[0]) - centre[0]).hypot(f64::from(scene.unit(j).pos[1]) - centre[1])
     };
-    order.sort_unstable_by(|a, b| key(a).partial_cmp(&key(b)).expect("finite"));
+    // Live real enemies in focus order (slots): weakest first, then nearest the team's centre.
+    let mut order: Vec<usize> =
+        (0..layout.n_enemy_slots).filter(|&j| scene.enemies().any(|e| e == scene.slot(j))).collect();
+    order.sort_by(|&a, &b| {
+        let key = |j: usize| (health(scene.slot(j)), from_centre(scene.slot(j)));
+        key(a).partial_cmp(&key(b)).expect("finite")
+    });
     // Health each target still has after the shots assigned so far this step.
-    let mut left = [0.0f32; 1 << 8];
-    for &j in order.iter() {
-        left[usize::from(j)] = enemy(usize::from(j)).health();
-    }
+    let mut left: Vec<f64> = (0..layout.n_enemy_slots).map(|j| health(scene.slot(j))).collect();
     // The fight is on once some enemy has a target: then idle agents walk in to help.
-    let fighting = enemies(scene).any(|e| e.target.is_some());
-    for (i, action) in actions.iter_mut().enumerate() {
-        let me = &units[i];
-        let mask = &avail[i * na..(i + 1) * na];
-        if !me.alive() {
+    let fighting = scene.enemies().any(|e| scene.unit(e).target.is_some());
+    for (k, action) in actions.iter_mut().enumerate() {
+        let i = scene.agent(k);
+        let me = scene.unit(i);
+        let mask = scene.mask(k);
+        if !me.alive {
             *action = NOOP;
             continue;
         }
-        let escape = kite.then(|| danger(scene, i).and_then(|from| retreat(scene, i, from, mask)));
+        let escape = kite.then(|| danger(scene, i).and_then(|from| retreat(scene, k, i, from)));
         if let Some(m) = escape.flatten() {
             *action = m;
             continue;
         }
-        let targets = || order.iter().map(|&j| usize::from(j)).filter(|&j| may_attack(i, j));
+        let targets = || order.iter().copied().filter(|&j| mask[ATTACK_0 + j]);
         // Shots are spread so that no target is shot past its death this step; an agent whose
         // weapon stays cold this step, or that finds every target covered, takes the first.
-        let fires = usize::from(me.cooldown) <= STEP_MUL;
+        let fires = me.cooldown <= STEP_MUL as f64 * TICK;
         let uncovered = targets().find(|&j| fires && left[j] > 0.0);
-        let attack = uncovered.or_else(|| targets().next());
-        if let Some(j) = attack {
+        if let Some(j) = uncovered.or_else(|| targets().next()) {
             if fires {
-                left[j] -= hit_value(me, enemy(j));
+                left[j] -= hit_value(w, i, scene.slot(j));
             }
             *action = ATTACK_0 + j;
             continue;
         }
         // Before the fight, hold: the attack-moving enemies walk into the agents' range, which
         // exceeds their acquisition range. Enemies out of sight are walked to.
-        let focus = order.first().map(|&j| enemy(usize::from(j)));
-        let approach = focus
-            .filter(|e| fighting || me.pos.dist(e.pos) >= SIGHT_RANGE)
-            .and_then(|e| best_move(mask, |dir| dir.dot(e.pos - me.pos)));
+        let focus = order.first().map(|&j| scene.slot(j));
+        let approach = focus.filter(|&e| fighting || dist(me, scene.unit(e)) >= SIGHT_RANGE).and_then(|e| {
+            let v = towards(me, scene.unit(e));
+            best_move(mask, |dir| dir[0] * v[0] + dir[1] * v[1])
+        });
         *action = approach.unwrap_or(STOP);
     }
 }

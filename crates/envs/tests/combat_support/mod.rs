@@ -1,6 +1,6 @@
 //! Shared driver of the combat integration tests: an env with its own view buffers.
 
-use evagen_envs::combat::{CombatConfig, CombatEnv};
+use evagen_envs::combat::{CombatConfig, CombatEnv, MapInfo};
 use evagen_envs::env::random_legal_actions;
 use evagen_envs::{EnvRng, MultiAgentEnv, StepOutcome, Views};
 
@@ -16,7 +16,8 @@ pub struct Runner {
 #[allow(dead_code)] // Each test file uses its own subset.
 impl Runner {
     pub fn new(config: CombatConfig) -> Self {
-        let env = CombatEnv::new(config.map.name(), config).expect("valid config");
+        let name = config.map.name.clone();
+        let env = CombatEnv::new(&name, config).expect("valid config");
         let s = env.spec().clone();
         Runner {
             env,
@@ -25,6 +26,11 @@ impl Runner {
             avail: vec![false; s.n_agents * s.n_actions],
             actions: vec![0; s.n_agents],
         }
+    }
+
+    /// The preset `preset` of built-in map `map`.
+    pub fn preset(map: &str, preset: &str) -> Self {
+        Runner::new(CombatConfig::preset(MapInfo::built_in(map).expect("built-in map"), preset).expect("preset"))
     }
 
     pub fn n_actions(&self) -> usize {

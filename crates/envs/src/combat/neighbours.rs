@@ -1,0 +1,143 @@
+//! SMAClite's neighbour queries (`rvo2/neighbour_finder.py`, `research/smaclite.md` §9) and
+//! its circle test (`util › point_inside_circle`, §7.4).
+//!
+//! SMAClite keeps one scikit-learn KD-tree per plane for the agents, the enemies and all units,
+//! built from the positions at the start of each tick. A query returns, plane by plane in
+//! [`Plane::QUERY_ORDER`], the members within the radius (`dx² + dy² ≤ r²` in float64) in
+//! ascending id: the order of a KD-tree of one leaf, which scikit-learn's trees are up to 80
+//! points per plane (leaf size 40). Above that SMAClite returns the tree's traversal order,
+//! which this does not reproduce; no shipped map comes near (2c_vs_64zg has 66 units).
+
+use super::map::Faction;
+use super::num::pow2;
+use super::unit_type::Plane;
+use super::world::World;
+
+/// Which units a query searches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Finder {
+    /// The live agents.
+    Agents,
+    /// The live enemies (decoys included).
+    Enemies,
+    /// Every live unit.
+    All,
+}
+
+/// Which planes a querying unit searches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Planes {
+    /// Every plane.
+    All,
+    /// Its own plane only (ORCA).
+    Own,
+    /// The planes it can attack, and the colossus plane (target picking).
+    Targets,
+}
+
+impl Finder {
+    const ALL: [Finder; 3] = [Finder::Agents, Finder::Enemies, Finder::All];
+
+    fn holds(self, faction: Faction) -> bool {
+        match self {
+            Finder::Agents => faction == Faction::Ally,
+            Finder::Enemies => faction == Faction::Enemy,
+            Finder::All => true,
+        }
+    }
+}
+
+/// SMAClite's KD-trees: per finder and plane, the live members in id order with the positions
+/// they had when the trees were last built.
+#[derive(Debug, Clone, Default)]
+pub struct Trees {
+    /// `members[finder][plane]`: (unit, x, y).
+    members: [[Vec<(u16, f64, f64)>; 3]; 3],
+}
+
+impl Trees {
+    /// Room for `n` units everywhere.
+    pub fn with_capacity(n: usize) -> Self {
+        Trees { members: std::array::from_fn(|_| std::array::from_fn(|_| Vec::with_capacity(n))) }
+    }
+
+    /// Rebuilds from `w`'s live units at their current positions (SMAClite: at reset and after
+    /// every tick's deaths).
+    pub fn rebuild(&mut self, w: &World) {
+        for (f, finder) in Finder::ALL.iter().enumerate() {
+            for list in &mut self.members[f] {
+                list.clear();
+            }
+            for (j, u) in w.units.iter().enumerate() {
+                if u.alive && finder.holds(u.faction) {
+                    let plane = w.map.types[usize::from(u.kind)].plane as usize;
+                    self.members[f][plane].push((j as u16, f64::from(u.pos[0]), f64::from(u.pos[1])));
+                }
+            }
+        }
+    }
+}
+
+/// Writes to `out` (cleared first) the (unit, distance) pairs of `finder` within `radius` of
+/// `at`, for a query by unit `querier` searching `planes`, in SMAClite's order.
+pub fn query(
+    w: &World,
+    finder: Finder,
+    querier: usize,
+    at: [f32; 2],
+    radius: f64,
+    planes: Planes,
+    out: &mut Vec<(u16, f64)>,
+) {
+    out.clear();
+    let q = w.ty(querier);
+    let r2 = radius * radius;
+    let (qx, qy) = (f64::from(at[0]), f64::from(at[1]));
+    for plane in Plane::QUERY_ORDER {
+        let searched = match planes {
+            Planes::All => true,
+            Planes::Own => q.plane == plane,
+            Planes::Targets => q.can_target(plane) || plane == Plane::Colossus,
+        };
+        if !searched {
+            continue;
+        }
+        for &(j, x, y) in &w.trees.members[finder as usize][plane as usize] {
+            let (dx, dy) = (qx - x, qy - y);
+            let d2 = dx * dx + dy * dy;
+            if d2 <= r2 {
+                out.push((j, d2.sqrt()));
+            }
+        }
+    }
+}
+
+/// SMAClite's `point_inside_circle(p, c, r)` for two float32 positions: the float32 offsets
+/// are compared with `r` rounded to float32 (numpy's array-to-scalar comparison), then their
+/// float32 sum, then their float32 squared length with `r²`.
+pub fn point_inside_circle(p: [f32; 2], c: [f32; 2], r: f64) -> bool {
+    let (ax, ay) = ((p[0] - c[0]).abs(), (p[1] - c[1]).abs());
+    let rf = r as f32;
+    if ax > rf || ay > rf {
+        return false;
+    }
+    if f64::from(ax + ay) <= r {
+        return true;
+    }
+    f64::from(ax * ax + ay * ay) <= pow2(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn circle_test_is_smaclites_float32_one() {
+        assert!(point_inside_circle([0.0, 0.0], [3.0, 4.0], 5.0));
+        assert!(!point_inside_circle([0.0, 0.0], [3.0, 4.0], 4.999));
+        assert!(point_inside_circle([1.0, 1.0], [1.5, 1.0], 0.5));
+        // f32(0.1) lies above 0.1: the float32 sum and square are tested against 0.1 itself.
+        assert!(!point_inside_circle([0.1, 0.0], [0.0, 0.0], 0.1));
+        assert!(point_inside_circle([0.1, 0.0], [0.0, 0.0], 0.1f32 as f64));
+    }
+}
