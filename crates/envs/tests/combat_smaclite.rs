@@ -122,3 +122,35 @@ fn every_preset_with_its_stressors_off_is_smaclite_on_the_recorded_episodes() {
         }
     }
 }
+
+#[test]
+fn the_attack_nearest_script_is_the_policy_the_recorded_episodes_were_played_with() {
+    // Every step of the recorded "nearest" episodes: the script picks the recorded actions
+    // (so its statistics here compare with SMAClite's on the same policy).
+    use evagen_envs::combat::Script;
+    let (mut steps, mut differ) = (0, Vec::new());
+    for (k, e) in fixture().episodes.iter().enumerate().filter(|(_, e)| e.policy == "nearest") {
+        let map = MapInfo::from_json("map_json", &e.map_json, None).unwrap();
+        let mut config = CombatConfig::smaclite(map);
+        config.options.script = Script::AttackNearest;
+        let mut env = CombatEnv::new(&e.map, config).unwrap();
+        let s = env.spec().clone();
+        let (mut obs, mut state, mut avail) = (
+            vec![0.0; s.n_agents * s.obs_dim],
+            vec![0.0; s.state_dim],
+            vec![false; s.n_agents * s.n_actions],
+        );
+        env.reset(e.reset_seed, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
+        let mut actions = vec![0; s.n_agents];
+        let mut rng = evagen_envs::env_rng(0, 0);
+        for (t, step) in e.steps.iter().enumerate() {
+            env.scripted_actions(&mut rng, &mut actions);
+            steps += 1;
+            if actions != step.actions {
+                differ.push(format!("episode {k} ({}) step {t}: {actions:?} vs {:?}", e.map, step.actions));
+            }
+            env.step(&step.actions, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
+        }
+    }
+    assert!(differ.is_empty(), "{} of {steps} steps differ:\n{}", differ.len(), differ.join("\n"));
+}

@@ -35,18 +35,6 @@ pub enum Planes {
     Targets,
 }
 
-impl Finder {
-    const ALL: [Finder; 3] = [Finder::Agents, Finder::Enemies, Finder::All];
-
-    fn holds(self, faction: Faction) -> bool {
-        match self {
-            Finder::Agents => faction == Faction::Ally,
-            Finder::Enemies => faction == Faction::Enemy,
-            Finder::All => true,
-        }
-    }
-}
-
 /// SMAClite's KD-trees: per finder and plane, the live members in id order with the positions
 /// they had when the trees were last built.
 #[derive(Debug, Clone, Default)]
@@ -64,15 +52,17 @@ impl Trees {
     /// Rebuilds from `w`'s live units at their current positions (SMAClite: at reset and after
     /// every tick's deaths).
     pub fn rebuild(&mut self, w: &World) {
-        for (f, finder) in Finder::ALL.iter().enumerate() {
-            for list in &mut self.members[f] {
-                list.clear();
-            }
-            for (j, u) in w.units.iter().enumerate() {
-                if u.alive && finder.holds(u.faction) {
-                    let plane = w.map.types[usize::from(u.kind)].plane as usize;
-                    self.members[f][plane].push((j as u16, f64::from(u.pos[0]), f64::from(u.pos[1])));
-                }
+        for list in self.members.iter_mut().flatten() {
+            list.clear();
+        }
+        let [agents, enemies, all] = &mut self.members;
+        for (j, u) in w.units.iter().enumerate() {
+            if u.alive {
+                let plane = w.map.types[usize::from(u.kind)].plane as usize;
+                let entry = (j as u16, f64::from(u.pos[0]), f64::from(u.pos[1]));
+                let side = if u.faction == Faction::Ally { &mut *agents } else { &mut *enemies };
+                side[plane].push(entry);
+                all[plane].push(entry);
             }
         }
     }

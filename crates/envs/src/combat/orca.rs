@@ -85,13 +85,13 @@ fn new_velocity(w: &World, i: usize, buf: &mut Lines) -> Vec2n {
         if usize::from(j) == i || other.hp == 0.0 {
             continue;
         }
+        let rr = (t.radius + w.ty(usize::from(j)).radius, w.combined_radius_sq(i, usize::from(j)));
         buf.lines.push(unit_line(
             u.pos_n(),
             u.velocity,
-            t.radius,
             other.pos_n(),
             other.velocity,
-            w.ty(usize::from(j)).radius,
+            rr,
             dist,
             other.pref.any(),
         ));
@@ -104,16 +104,15 @@ fn new_velocity(w: &World, i: usize, buf: &mut Lines) -> Vec2n {
     }
 }
 
-/// The half-plane one neighbour imposes on a unit at `pos` moving at `vel` with radius `r`:
-/// the neighbour at `other_pos`, moving at `other_vel`, radius `other_r`, at KD distance `dist`.
-#[allow(clippy::too_many_arguments)]
+/// The half-plane one neighbour imposes on a unit at `pos` moving at `vel`: the neighbour at
+/// `other_pos`, moving at `other_vel`, at KD distance `dist`, with `(rr, rr2)` their combined
+/// radius and its square.
 fn unit_line(
     pos: Vec2n,
     vel: Vec2n,
-    r: f64,
     other_pos: Vec2n,
     other_vel: Vec2n,
-    other_r: f64,
+    (rr, rr2): (f64, f64),
     dist: f64,
     other_moves: bool,
 ) -> Line {
@@ -121,8 +120,6 @@ fn unit_line(
     let w0 = vel - other_vel;
     // SMAClite squares the KD-tree's rounded distance.
     let d2 = pow2(dist);
-    let rr = r + other_r;
-    let rr2 = pow2(rr);
     let mult = Num::f64(if other_moves { 0.5 } else { 1.0 });
     let (dir, du) = if d2 > rr2 {
         let w = w0 - q.scale(Num::f64(INV_TIME_HORIZON));
@@ -154,12 +151,12 @@ fn unit_line(
     Line { dir, point: vel + du.scale(mult) }
 }
 
-/// `linear_program_1`: the best point on line `i` within speed `vmax` and left of lines
+/// `linear_program_1`: the best point on line `i` within speed √`vmax2` and left of lines
 /// `0..i`, nearest `opt` (or furthest along `opt` with `direction`); `None` if infeasible.
-fn lp1(lines: &[Line], i: usize, vmax: f64, opt: Vec2n, direction: bool) -> Option<Vec2n> {
+fn lp1(lines: &[Line], i: usize, vmax2: f64, opt: Vec2n, direction: bool) -> Option<Vec2n> {
     let l = lines[i];
     let dp = l.point.dot(l.dir);
-    let disc = Num::f64(dp.squared() + pow2(vmax)) - l.point.dot(l.point);
+    let disc = Num::f64(dp.squared() + vmax2) - l.point.dot(l.point);
     if disc.v < 0.0 {
         return None;
     }
@@ -202,9 +199,10 @@ fn lp1(lines: &[Line], i: usize, vmax: f64, opt: Vec2n, direction: bool) -> Opti
 /// `linear_program_2`: satisfies the lines in order; returns how many it satisfied (all, or
 /// the index of the first infeasible one) and the velocity so far.
 fn lp2(lines: &[Line], vmax: f64, opt: Vec2n, direction: bool) -> (usize, Vec2n) {
+    let vmax2 = pow2(vmax);
     let mut result = if direction {
         opt.scale(Num::f64(vmax))
-    } else if opt.dot(opt).v > pow2(vmax) {
+    } else if opt.dot(opt).v > vmax2 {
         opt.normalize().scale(Num::f64(vmax))
     } else {
         opt
@@ -213,7 +211,7 @@ fn lp2(lines: &[Line], vmax: f64, opt: Vec2n, direction: bool) -> (usize, Vec2n)
         if l.dir.det(l.point - result).v <= 0.0 {
             continue;
         }
-        match lp1(lines, i, vmax, opt, direction) {
+        match lp1(lines, i, vmax2, opt, direction) {
             Some(r) => result = r,
             None => return (i, result),
         }
@@ -277,10 +275,9 @@ mod tests {
         let line = unit_line(
             Vec2n::f32(10.0, 10.0),
             Vec2n::f32(3.15, 0.0),
-            0.375,
             Vec2n::f32(10.8, 10.0),
             Vec2n::f32(0.0, 0.0),
-            0.375,
+            (0.75, pow2(0.75)),
             0.8,
             false,
         );

@@ -20,8 +20,12 @@ pub enum Script {
     /// plain focus fire.
     #[default]
     Kite,
-    /// Every agent attacks the nearest enemy it may attack, or else walks towards the nearest
-    /// enemy.
+    /// Every agent attacks the nearest enemy it may attack (ties to the lower slot), or else
+    /// takes the legal move pointing most towards the centroid of the live enemies (the first of
+    /// north, south, east, west on ties; stop without one). A medivac heals the agent it may heal
+    /// with the lowest health fraction below 1 (ties to the nearer, then the lower index), else
+    /// walks towards the other agents' centroid while it is more than 2 away. This is the
+    /// "attack nearest" policy SMAClite's recorded episodes were played with.
     AttackNearest,
     /// Every agent stops, every step: the enemy comes and wins.
     StandStill,
@@ -41,11 +45,6 @@ pub(super) struct Scene<'a> {
 /// Euclidean distance between two units.
 fn dist(a: &Unit, b: &Unit) -> f64 {
     (f64::from(a.pos[0]) - f64::from(b.pos[0])).hypot(f64::from(a.pos[1]) - f64::from(b.pos[1]))
-}
-
-/// `b − a` as a float64 pair.
-fn towards(a: &Unit, b: &Unit) -> [f64; 2] {
-    [f64::from(b.pos[0]) - f64::from(a.pos[0]), f64::from(b.pos[1]) - f64::from(a.pos[1])]
 }
 
 impl Scene<'_> {
@@ -84,15 +83,34 @@ impl Scene<'_> {
     }
 }
 
-/// The legal move of `mask` with the highest `score` of its direction, if any move is legal.
+/// The legal move of `mask` with the highest `score` of its direction, the first of north,
+/// south, east, west on ties; `None` if no move is legal.
 fn best_move(mask: &[bool], score: impl Fn([f64; 2]) -> f64) -> Option<usize> {
-    DIRECTIONS
-        .iter()
-        .enumerate()
-        .filter(|&(d, _)| mask[MOVE_NORTH + d])
-        .map(|(d, &dir)| (d, score(dir)))
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(d, _)| MOVE_NORTH + d)
+    let mut best: Option<(usize, f64)> = None;
+    for (d, &dir) in DIRECTIONS.iter().enumerate().filter(|&(d, _)| mask[MOVE_NORTH + d]) {
+        let v = score(dir);
+        if best.is_none_or(|b| v > b.1) {
+            best = Some((d, v));
+        }
+    }
+    best.map(|(d, _)| MOVE_NORTH + d)
+}
+
+/// The legal move of `mask` pointing most towards `target` from `me`.
+fn move_towards(mask: &[bool], me: &Unit, target: [f64; 2]) -> Option<usize> {
+    let v = [target[0] - f64::from(me.pos[0]), target[1] - f64::from(me.pos[1])];
+    best_move(mask, |dir| dir[0] * v[0] + dir[1] * v[1])
+}
+
+/// The centroid of units `of`, if any.
+fn centroid(scene: &Scene<'_>, of: impl Iterator<Item = usize>) -> Option<[f64; 2]> {
+    let (mut sum, mut n) = ([0.0, 0.0], 0.0);
+    for j in of {
+        let p = scene.unit(j).pos;
+        sum = [sum[0] + f64::from(p[0]), sum[1] + f64::from(p[1])];
+        n += 1.0;
+    }
+    (n > 0.0).then(|| [sum[0] / n, sum[1] / n])
 }
 
 /// The shorter-ranged enemy agent unit `i` should get away from now, if any ([`Script::Kite`]):
@@ -154,25 +172,42 @@ pub(super) fn act(scene: &Scene<'_>, script: Script, actions: &mut [usize]) {
 
 /// [`Script::AttackNearest`].
 fn attack_nearest(scene: &Scene<'_>, actions: &mut [usize]) {
+    let w = scene.world;
     for (k, action) in actions.iter_mut().enumerate() {
         let i = scene.agent(k);
         let me = scene.unit(i);
         let mask = scene.mask(k);
-        let d = |j: &usize| dist(me, scene.unit(scene.slot(*j)));
-        let nearest = (0..scene.layout.n_enemy_slots)
-            .filter(|&j| !scene.unit(scene.slot(j)).decoy && mask[ATTACK_0 + j])
-            .min_by(|a, b| d(a).total_cmp(&d(b)));
-        *action = match nearest {
-            _ if !me.alive => NOOP,
-            Some(j) => ATTACK_0 + j,
-            None => scene
-                .enemies()
-                .min_by(|&a, &b| dist(me, scene.unit(a)).total_cmp(&dist(me, scene.unit(b))))
-                .and_then(|e| {
-                    let v = towards(me, scene.unit(e));
-                    best_move(mask, |dir| dir[0] * v[0] + dir[1] * v[1])
-                })
-                .unwrap_or(STOP),
+        if !me.alive {
+            *action = NOOP;
+            continue;
+        }
+        let nearest = |targets: &mut dyn Iterator<Item = (usize, usize)>| {
+            let mut best: Option<(usize, (f64, f64))> = None;
+            for (slot, j) in targets.filter(|&(slot, _)| mask[ATTACK_0 + slot]) {
+                let key =
+                    (if w.ty(i).heals() { w.units[j].hp / w.ty(j).hp } else { 0.0 }, dist(me, scene.unit(j)));
+                if best.is_none_or(|b| key < b.1) {
+                    best = Some((slot, key));
+                }
+            }
+            best.map(|b| ATTACK_0 + b.0)
+        };
+        *action = if w.ty(i).heals() {
+            let hurt = &mut (0..scene.layout.n_agents)
+                .map(|a| (a, scene.agent(a)))
+                .filter(|&(_, j)| w.units[j].hp < w.ty(j).hp);
+            let others =
+                (0..scene.layout.n_agents).map(|a| scene.agent(a)).filter(|&j| j != i && scene.unit(j).alive);
+            let far = centroid(scene, others)
+                .filter(|c| (c[0] - f64::from(me.pos[0])).hypot(c[1] - f64::from(me.pos[1])) > 2.0);
+            nearest(hurt).or_else(|| far.and_then(|c| move_towards(mask, me, c))).unwrap_or(STOP)
+        } else {
+            let real = &mut (0..scene.layout.n_enemy_slots)
+                .map(|j| (j, scene.slot(j)))
+                .filter(|&(_, u)| !scene.unit(u).decoy);
+            nearest(real)
+                .or_else(|| centroid(scene, scene.enemies()).and_then(|c| move_towards(mask, me, c)))
+                .unwrap_or(STOP)
         };
     }
 }
@@ -231,8 +266,8 @@ fn focus_fire(scene: &Scene<'_>, kite: bool, actions: &mut [usize]) {
         // exceeds their acquisition range. Enemies out of sight are walked to.
         let focus = order.first().map(|&j| scene.slot(j));
         let approach = focus.filter(|&e| fighting || dist(me, scene.unit(e)) >= SIGHT_RANGE).and_then(|e| {
-            let v = towards(me, scene.unit(e));
-            best_move(mask, |dir| dir[0] * v[0] + dir[1] * v[1])
+            let p = scene.unit(e).pos;
+            move_towards(mask, me, [f64::from(p[0]), f64::from(p[1])])
         });
         *action = approach.unwrap_or(STOP);
     }

@@ -16,7 +16,7 @@
 
 use super::map::{Faction, MapInfo};
 use super::neighbours::Trees;
-use super::num::Vec2n;
+use super::num::{Vec2n, pow2};
 use super::rng::Pcg64;
 use super::stressors;
 use super::terrain::Obstacle;
@@ -168,6 +168,9 @@ pub struct World {
     spawn: Vec<[f32; 2]>,
     /// ORCA's line buffers.
     pub(super) lines: orca::Lines,
+    /// `(r_a + r_b) ** 2` of every pair of unit types (ORCA's combined radii, squared as Python
+    /// squares them).
+    pub(super) combined_sq: Vec<f64>,
 }
 
 /// Health and shield removed, by side.
@@ -312,6 +315,9 @@ impl World {
         let spawn = units.iter().map(|u| u.pos).collect();
         let max_radius = map.max_unit_radius();
         let obstacles = map.terrain.obstacles();
+        let obstacles_len = obstacles.len();
+        let combined_sq =
+            map.types.iter().flat_map(|a| map.types.iter().map(move |b| pow2(a.radius + b.radius))).collect();
         let attack_point = Vec2n::f64(map.attack_point[0], map.attack_point[1]);
         let (n_agents, n_enemies) = (map.n_allies, map.n_enemies);
         World {
@@ -334,8 +340,15 @@ impl World {
             scratch: Vec::with_capacity(n),
             rng: Pcg64::from_seed(0),
             spawn,
-            lines: orca::Lines::with_capacity(n),
+            lines: orca::Lines::with_capacity(n + 4 * obstacles_len),
+            combined_sq,
         }
+    }
+
+    /// `(r_i + r_j) ** 2` of units `i` and `j`.
+    pub fn combined_radius_sq(&self, i: usize, j: usize) -> f64 {
+        self.combined_sq
+            [usize::from(self.units[i].kind) * self.map.types.len() + usize::from(self.units[j].kind)]
     }
 
     /// The type of unit `i`.

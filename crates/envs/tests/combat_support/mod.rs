@@ -30,7 +30,9 @@ impl Runner {
 
     /// The preset `preset` of built-in map `map`.
     pub fn preset(map: &str, preset: &str) -> Self {
-        Runner::new(CombatConfig::preset(MapInfo::built_in(map).expect("built-in map"), preset).expect("preset"))
+        Runner::new(
+            CombatConfig::preset(MapInfo::built_in(map).expect("built-in map"), preset).expect("preset"),
+        )
     }
 
     pub fn n_actions(&self) -> usize {
