@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
-"""Scripted-policy statistics of the combat maps under both rule sets (results/combat_rules.md).
+"""Scripted-policy statistics of the combat maps under SMAClite's rules (results/combat_rules.md).
 
-Plays every policy (random and the four scripts) on 2m_vs_1z, 3m and 8m (CBC) for EPISODES
-fixed-seed episodes with `evagen baseline`, under SMAClite's rules (the defaults) and this suite's
-first rules (`combat.collisions=push`, `combat.enemy_ai=retarget`), and prints one Markdown table
-of win rate, episode length, allies alive and enemies killed (mean ± std over the episodes).
+Plays every policy (random and the four scripts) on 2m_vs_1z, 3m, 8m and 2s3z (CBC) for EPISODES
+fixed-seed episodes with `evagen baseline` under SMAClite's enemy (`combat.enemy_ai=attack_move`,
+what the presets play on every map but 2m_vs_1z), and on 2m_vs_1z also under the presets' default
+there (`auto` = `retarget`, a zealot that turns on its attacker), and prints one Markdown table of
+win rate, episode length, allies alive and enemies killed (mean ± std over the episodes).
 
     python3 scripts/combat_rules.py [--evagen target/release/evagen] [--episodes 200]
 """
@@ -12,18 +13,19 @@ of win rate, episode length, allies alive and enemies killed (mean ± std over t
 import argparse
 import subprocess
 
-MAPS = ["2m_vs_1z/CBC", "3m/CBC", "8m/CBC"]
+MAPS = ["2m_vs_1z/CBC", "3m/CBC", "8m/CBC", "2s3z/CBC"]
 SCRIPTS = ["kite", "focus_fire", "attack_nearest", "stand_still"]
-RULES = {
-    "SMAClite (orca, auto)": [],
-    "first (push, retarget)": ["--set", "combat.collisions=push", "--set", "combat.enemy_ai=retarget"],
-}
+# (label, maps, extra flags)
+RULES = [
+    ("SMAClite (attack_move)", MAPS, ["--set", "combat.enemy_ai=attack_move"]),
+    ("preset default (retarget)", ["2m_vs_1z/CBC"], []),
+]
 COLUMNS = ["success %", "length", "allies_alive", "enemies_killed"]
 
 
-def baseline(evagen, episodes, policy, script, rules):
+def baseline(evagen, episodes, maps, policy, script, rules):
     """{map: {column: cell}} of one `evagen baseline` call."""
-    cmd = [evagen, "baseline", *MAPS, "--policy", policy, "--episodes", str(episodes)]
+    cmd = [evagen, "baseline", *maps, "--policy", policy, "--episodes", str(episodes)]
     cmd += ["--set", f"combat.script={script}"] + rules
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     tables, name, header = {}, None, None
@@ -44,15 +46,16 @@ def main():
     parser.add_argument("--episodes", type=int, default=200)
     args = parser.parse_args()
     print(f"{args.episodes} episodes per row (seeds 0–{args.episodes - 1}), CBC preset.\n")
-    print("| map | policy | rules | " + " | ".join(COLUMNS) + " |")
+    print("| map | policy | enemy | " + " | ".join(COLUMNS) + " |")
     print("|---|---|---|" + "---|" * len(COLUMNS))
     for policy, script in [("random", "kite")] + [("scripted", s) for s in SCRIPTS]:
         label = "random" if policy == "random" else script
-        runs = {r: baseline(args.evagen, args.episodes, policy, script, flags) for r, flags in RULES.items()}
+        runs = [(r, baseline(args.evagen, args.episodes, maps, policy, script, flags)) for r, maps, flags in RULES]
         for m in MAPS:
-            for rules, tables in runs.items():
-                cells = [tables[m][c] for c in COLUMNS]
-                print(f"| {m} | {label} | {rules} | " + " | ".join(cells) + " |")
+            for rules, tables in runs:
+                if m in tables:
+                    cells = [tables[m][c] for c in COLUMNS]
+                    print(f"| {m} | {label} | {rules} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,14 @@ use evagen_envs::{VecEnv, env_rng, make_env, registry};
 
 const STEPS: usize = 10_000;
 
+/// Random steps of env `name` with step limit `limit`: [`STEPS`], except on SMAClite's combat
+/// maps beyond the paper's three (up to 66 units, up to 40 times slower a step; the replay of
+/// SMAClite's own episodes covers their rules), which run until two episodes can have ended.
+fn steps(name: &str, limit: usize) -> usize {
+    let paper = ["2m_vs_1z/", "3m/", "8m/"].iter().any(|m| name.starts_with(m));
+    if evagen_envs::combat::handles(name) && !paper { STEPS.min(2 * limit + 2) } else { STEPS }
+}
+
 #[test]
 fn every_preset_conforms() {
     for name in registry::names() {
@@ -29,7 +37,7 @@ fn every_preset_conforms() {
         let mut rng = env_rng(5, 0);
         let mut actions = vec![0; n];
         let (mut episodes, mut steps_in_episode, mut ret) = (0, 0u32, 0.0f32);
-        for t in 0..STEPS {
+        for t in 0..steps(&name, spec.episode_limit) {
             assert!(obs.iter().chain(&state).all(|v| v.is_finite()), "{name} step {t}: non-finite obs/state");
             for (i, mask) in avail.chunks_exact(a).enumerate() {
                 assert!(mask.iter().any(|&ok| ok), "{name} step {t}: agent {i} has no legal action");
@@ -63,7 +71,7 @@ fn every_preset_conforms() {
                 );
             }
         }
-        assert!(episodes > 0, "{name}: no episode ended in {STEPS} steps");
+        assert!(episodes > 0, "{name}: no episode ended");
     }
 }
 

@@ -51,14 +51,19 @@ fn stepping_allocates_nothing() {
         let mut actions = vec![0; 4 * spec.n_agents];
         let before = ALLOCATIONS.load(Ordering::SeqCst);
         let mut episodes = 0;
+        // SMAClite's combat maps beyond the paper's three are up to 40 times slower a step:
+        // they run until an episode can have ended by the step limit.
+        let paper = ["2m_vs_1z/", "3m/", "8m/"].iter().any(|m| name.starts_with(m));
+        let steps =
+            if evagen_envs::combat::handles(&name) && !paper { spec.episode_limit + 1 } else { 2_000 };
         COUNTING.with(|c| c.set(true));
-        for _ in 0..2_000 {
+        for _ in 0..steps {
             random_legal_actions(venv.avail(), spec.n_actions, &mut rng, &mut actions);
             episodes += venv.step(&actions).len();
         }
         COUNTING.with(|c| c.set(false));
         let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
-        assert_eq!(allocated, 0, "{name}: {allocated} heap allocations in 2000 steps");
+        assert_eq!(allocated, 0, "{name}: {allocated} heap allocations in {steps} steps");
         assert!(episodes > 0, "{name}: the loop must cover auto-resets");
     }
 }

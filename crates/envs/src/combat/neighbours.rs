@@ -35,22 +35,34 @@ pub enum Planes {
     Targets,
 }
 
-/// SMAClite's KD-trees: per finder and plane, the live members in id order with the positions
-/// they had when the trees were last built.
+/// SMAClite's KD-trees: per finder and plane, the live members in id order, and where the
+/// units stood when the trees were last built.
+///
+/// The trees are rebuilt at reset and at the end of every tick. Until units move in a tick's
+/// game steps, their positions are the trees'; so the membership lists change only when units
+/// leave the game, and the positions at the tick's start are kept only for the queries made
+/// after moves (splash and beams, [`Trees::track_start`]).
 #[derive(Debug, Clone, Default)]
 pub struct Trees {
-    /// `members[finder][plane]`: (unit, x, y).
-    members: [[Vec<(u16, f64, f64)>; 3]; 3],
+    /// `members[finder][plane]`: unit indices.
+    members: [[Vec<u16>; 3]; 3],
+    /// Positions at the tick's start (when tracked).
+    start: Vec<[f32; 2]>,
+    /// Whether `start` is kept (a map with splash or beam units).
+    track_start: bool,
 }
 
 impl Trees {
-    /// Room for `n` units everywhere.
-    pub fn with_capacity(n: usize) -> Self {
-        Trees { members: std::array::from_fn(|_| std::array::from_fn(|_| Vec::with_capacity(n))) }
+    /// Room for `n` units everywhere; `track_start`: keep the positions of each tick's start.
+    pub fn new(n: usize, track_start: bool) -> Self {
+        Trees {
+            members: std::array::from_fn(|_| std::array::from_fn(|_| Vec::with_capacity(n))),
+            start: Vec::with_capacity(n),
+            track_start,
+        }
     }
 
-    /// Rebuilds from `w`'s live units at their current positions (SMAClite: at reset and after
-    /// every tick's deaths).
+    /// Rebuilds the membership lists from `w`'s live units.
     pub fn rebuild(&mut self, w: &World) {
         for list in self.members.iter_mut().flatten() {
             list.clear();
@@ -59,17 +71,25 @@ impl Trees {
         for (j, u) in w.units.iter().enumerate() {
             if u.alive {
                 let plane = w.map.types[usize::from(u.kind)].plane as usize;
-                let entry = (j as u16, f64::from(u.pos[0]), f64::from(u.pos[1]));
                 let side = if u.faction == Faction::Ally { &mut *agents } else { &mut *enemies };
-                side[plane].push(entry);
-                all[plane].push(entry);
+                side[plane].push(j as u16);
+                all[plane].push(j as u16);
             }
+        }
+    }
+
+    /// Keeps the positions of the tick's start (if tracked).
+    pub fn start_tick(&mut self, w: &World) {
+        if self.track_start {
+            self.start.clear();
+            self.start.extend(w.units.iter().map(|u| u.pos));
         }
     }
 }
 
 /// Writes to `out` (cleared first) the (unit, distance) pairs of `finder` within `radius` of
-/// `at`, for a query by unit `querier` searching `planes`, in SMAClite's order.
+/// `at`, for a query by unit `querier` searching `planes`, in SMAClite's order, with the
+/// current positions (SMAClite's trees' before the tick's moves).
 pub fn query(
     w: &World,
     finder: Finder,
@@ -78,6 +98,35 @@ pub fn query(
     radius: f64,
     planes: Planes,
     out: &mut Vec<(u16, f64)>,
+) {
+    query_with(w, finder, querier, at, radius, planes, out, |j| w.units[j].pos);
+}
+
+/// [`query`] after the tick's moves: with the positions of the tick's start, as SMAClite's
+/// trees hold them.
+pub fn query_after_moves(
+    w: &World,
+    finder: Finder,
+    querier: usize,
+    at: [f32; 2],
+    radius: f64,
+    out: &mut Vec<(u16, f64)>,
+) {
+    debug_assert!(w.trees.track_start, "the tick's start positions are kept");
+    query_with(w, finder, querier, at, radius, Planes::All, out, |j| w.trees.start[j]);
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn query_with(
+    w: &World,
+    finder: Finder,
+    querier: usize,
+    at: [f32; 2],
+    radius: f64,
+    planes: Planes,
+    out: &mut Vec<(u16, f64)>,
+    pos: impl Fn(usize) -> [f32; 2],
 ) {
     out.clear();
     let q = w.ty(querier);
@@ -92,8 +141,9 @@ pub fn query(
         if !searched {
             continue;
         }
-        for &(j, x, y) in &w.trees.members[finder as usize][plane as usize] {
-            let (dx, dy) = (qx - x, qy - y);
+        for &j in &w.trees.members[finder as usize][plane as usize] {
+            let p = pos(usize::from(j));
+            let (dx, dy) = (qx - f64::from(p[0]), qy - f64::from(p[1]));
             let d2 = dx * dx + dy * dy;
             if d2 <= r2 {
                 out.push((j, d2.sqrt()));

@@ -20,7 +20,7 @@ use super::num::{Vec2n, pow2};
 use super::rng::Pcg64;
 use super::stressors;
 use super::terrain::Obstacle;
-use super::unit_type::UnitType;
+use super::unit_type::{Targeter, UnitType};
 use super::{EnemyAi, damage, orca, targeting};
 use crate::seeding::EnvRng;
 
@@ -151,8 +151,7 @@ pub struct World {
     pub enemy_ai: EnemyAi,
     /// Health and shield removed this episode from the agents, the real enemies and the decoys.
     pub damage: Tallies,
-    /// SMAClite's KD-trees: rebuilt at reset and at the end of every tick (so within a tick,
-    /// they hold its start).
+    /// SMAClite's KD-trees.
     pub trees: Trees,
     /// Candidate targets of each unit this tick: (unit, distance).
     pub potential: Vec<Vec<(u16, f64)>>,
@@ -316,6 +315,10 @@ impl World {
         let max_radius = map.max_unit_radius();
         let obstacles = map.terrain.obstacles();
         let obstacles_len = obstacles.len();
+        let splash = map
+            .types
+            .iter()
+            .any(|t| matches!(t.targeter, Targeter::Kamikaze { .. } | Targeter::LaserBeam { .. }));
         let combined_sq =
             map.types.iter().flat_map(|a| map.types.iter().map(move |b| pow2(a.radius + b.radius))).collect();
         let attack_point = Vec2n::f64(map.attack_point[0], map.attack_point[1]);
@@ -333,7 +336,7 @@ impl World {
             attack_point,
             enemy_ai,
             damage: Tallies::default(),
-            trees: Trees::with_capacity(n),
+            trees: Trees::new(n, splash),
             potential: (0..n).map(|_| Vec::with_capacity(2 * n)).collect(),
             priority: (0..n).map(|_| Vec::with_capacity(n)).collect(),
             order: Vec::with_capacity(n),
@@ -389,7 +392,7 @@ impl World {
         self.rebuild_trees();
     }
 
-    /// Rebuilds SMAClite's KD-trees (at reset and after each tick).
+    /// Rebuilds SMAClite's KD-trees' membership (at reset and after a tick with deaths).
     fn rebuild_trees(&mut self) {
         let mut trees = std::mem::take(&mut self.trees);
         trees.rebuild(self);
@@ -464,6 +467,9 @@ impl World {
 
     /// One world tick; returns its reward (the units' rewards summed in the shuffled order).
     pub fn tick(&mut self) -> f64 {
+        let mut trees = std::mem::take(&mut self.trees);
+        trees.start_tick(self);
+        self.trees = trees;
         targeting::clean_up(self);
         targeting::gather_candidates(self);
         targeting::prepare_velocities(self);
@@ -475,12 +481,16 @@ impl World {
         for k in 0..self.order.len() {
             reward += damage::game_step(self, usize::from(self.order[k]));
         }
+        let mut died = false;
         for u in &mut self.units {
             if u.alive && u.hp == 0.0 {
                 u.alive = false;
+                died = true;
             }
         }
-        self.rebuild_trees();
+        if died {
+            self.rebuild_trees();
+        }
         reward
     }
 }
