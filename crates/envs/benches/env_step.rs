@@ -1,6 +1,6 @@
 //! Criterion benchmark: one vectorised step of 64 envs under random legal actions (auto-resets
-//! included), for each GridWorld task's TCB preset and for the clean and fully stressed combat
-//! presets; throughput in agent-steps.
+//! included), for each GridWorld task's TCB preset and for combat maps (the paper's, clean and
+//! fully stressed, and SMAClite's 2s3z and 27m_vs_30m); throughput in agent-steps.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use evagen_envs::env::random_legal_actions;
@@ -32,7 +32,7 @@ fn gridworld(c: &mut Criterion) {
 }
 
 fn combat(c: &mut Criterion) {
-    let names = ["2m_vs_1z/CBC", "2m_vs_1z/FULL", "3m/CBC", "3m/FULL", "8m/CBC", "8m/FULL"];
+    let names = ["2m_vs_1z/CBC", "3m/CBC", "3m/FULL", "8m/CBC", "8m/FULL", "2s3z/CBC", "27m_vs_30m/CBC"];
     bench_presets(c, "combat_step_64", &names);
 }
 

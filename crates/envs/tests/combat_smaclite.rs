@@ -3,13 +3,16 @@
 //! replayed freely from reset on their seeds and actions, by the simulator and by every preset
 //! with its stressors off; and SMAClite's shuffle stream against the recorded orders.
 
+mod combat_support;
+
 use std::io::Read;
 use std::sync::OnceLock;
 
+use combat_support::Runner;
+
 use evagen_envs::combat::replay::{self, Fixture};
 use evagen_envs::combat::rng::Pcg64;
-use evagen_envs::combat::{CombatConfig, CombatEnv, CombatOptions, EnemyAi, MapInfo, presets};
-use evagen_envs::{MultiAgentEnv, Views};
+use evagen_envs::combat::{CombatConfig, CombatOptions, EnemyAi, MapInfo, Script, presets};
 
 /// The vendored fixture, parsed once.
 fn fixture() -> &'static Fixture {
@@ -95,28 +98,21 @@ fn every_preset_with_its_stressors_off_is_smaclite_on_the_recorded_episodes() {
         for preset in presets() {
             let config = CombatConfig::preset(map.clone(), preset).unwrap().without_stressors();
             let options = CombatOptions { enemy_ai: EnemyAi::AttackMove, ..config.options };
-            let config = CombatConfig { options, episode_limit: e.episode_limit, ..config };
-            let mut env = CombatEnv::new(&format!("{}/{preset}", e.map), config).unwrap();
-            let s = env.spec().clone();
-            let (mut obs, mut state, mut avail) = (
-                vec![0.0; s.n_agents * s.obs_dim],
-                vec![0.0; s.state_dim],
-                vec![false; s.n_agents * s.n_actions],
-            );
-            env.reset(e.reset_seed, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
+            let mut run = Runner::new(CombatConfig { options, episode_limit: e.episode_limit, ..config });
+            run.reset(e.reset_seed);
             let at = |step: &str| format!("episode {k} {preset} {step}");
             let flat_obs = |o: &[Vec<f32>]| o.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&obs), flat_obs(&e.reset.obs), "{}", at("reset obs"));
-            assert_eq!(bits(&state), bits(&e.reset.state), "{}", at("reset state"));
+            assert_eq!(bits(&run.obs), flat_obs(&e.reset.obs), "{}", at("reset obs"));
+            assert_eq!(bits(&run.state), bits(&e.reset.state), "{}", at("reset state"));
             for (t, step) in e.steps.iter().enumerate() {
                 let mask: Vec<bool> = step.avail.iter().flatten().map(|&b| b == 1).collect();
-                assert_eq!(avail, mask, "{}", at(&format!("step {t} avail")));
-                let out =
-                    env.step(&step.actions, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
+                assert_eq!(run.avail, mask, "{}", at(&format!("step {t} avail")));
+                run.actions.copy_from_slice(&step.actions);
+                let out = run.step();
                 let want = (step.reward as f32, step.done, step.truncated);
                 assert_eq!((out.reward, out.terminated, out.truncated), want, "{}", at(&format!("step {t}")));
-                assert_eq!(bits(&obs), flat_obs(&step.obs), "{}", at(&format!("step {t} obs")));
-                assert_eq!(bits(&state), bits(&step.state), "{}", at(&format!("step {t} state")));
+                assert_eq!(bits(&run.obs), flat_obs(&step.obs), "{}", at(&format!("step {t} obs")));
+                assert_eq!(bits(&run.state), bits(&step.state), "{}", at(&format!("step {t} state")));
                 assert_eq!(out.metrics.map(|m| m.success), out.done().then_some(step.won), "{}", at("won"));
             }
         }
@@ -127,29 +123,25 @@ fn every_preset_with_its_stressors_off_is_smaclite_on_the_recorded_episodes() {
 fn the_attack_nearest_script_is_the_policy_the_recorded_episodes_were_played_with() {
     // Every step of the recorded "nearest" episodes: the script picks the recorded actions
     // (so its statistics here compare with SMAClite's on the same policy).
-    use evagen_envs::combat::Script;
     let (mut steps, mut differ) = (0, Vec::new());
     for (k, e) in fixture().episodes.iter().enumerate().filter(|(_, e)| e.policy == "nearest") {
         let map = MapInfo::from_json("map_json", &e.map_json, None).unwrap();
         let mut config = CombatConfig::smaclite(map);
         config.options.script = Script::AttackNearest;
-        let mut env = CombatEnv::new(&e.map, config).unwrap();
-        let s = env.spec().clone();
-        let (mut obs, mut state, mut avail) = (
-            vec![0.0; s.n_agents * s.obs_dim],
-            vec![0.0; s.state_dim],
-            vec![false; s.n_agents * s.n_actions],
-        );
-        env.reset(e.reset_seed, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
-        let mut actions = vec![0; s.n_agents];
+        let mut run = Runner::new(config);
+        run.reset(e.reset_seed);
         let mut rng = evagen_envs::env_rng(0, 0);
         for (t, step) in e.steps.iter().enumerate() {
-            env.scripted_actions(&mut rng, &mut actions);
+            run.scripted(&mut rng);
             steps += 1;
-            if actions != step.actions {
-                differ.push(format!("episode {k} ({}) step {t}: {actions:?} vs {:?}", e.map, step.actions));
+            if run.actions != step.actions {
+                differ.push(format!(
+                    "episode {k} ({}) step {t}: {:?} vs {:?}",
+                    e.map, run.actions, step.actions
+                ));
             }
-            env.step(&step.actions, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
+            run.actions.copy_from_slice(&step.actions);
+            run.step();
         }
     }
     assert!(differ.is_empty(), "{} of {steps} steps differ:\n{}", differ.len(), differ.join("\n"));

@@ -10,7 +10,7 @@
 //! removed (§16.1).
 
 use super::map::Faction;
-use super::neighbours::{Finder, point_inside_circle, query_after_moves};
+use super::neighbours::{Finder, Planes, point_inside_circle, query};
 use super::num::{Vec2n, pow2};
 use super::unit_type::Targeter;
 use super::world::{Command, KILL_REWARD, TICK, TICKS_PER_SECOND, World};
@@ -187,7 +187,7 @@ fn explode(w: &mut World, i: usize, radius: f64) -> f64 {
     let bonus = if w.units[i].faction == Faction::Ally { 0.0 } else { w.units[i].hp };
     w.units[i].hp = 0.0;
     let mut near = std::mem::take(&mut w.scratch);
-    query_after_moves(w, targeter_finder(w, i), i, w.units[i].pos, radius + w.max_radius, &mut near);
+    query(w, targeter_finder(w, i), i, w.units[i].pos, radius + w.max_radius, Planes::All, &mut near);
     let mut reward = 0.0;
     for &(v, _) in &near {
         let v = usize::from(v);
@@ -204,7 +204,7 @@ fn explode(w: &mut World, i: usize, radius: f64) -> f64 {
 fn beam(w: &mut World, i: usize, target: usize, width: f64, height: f64) -> f64 {
     let mut near = std::mem::take(&mut w.scratch);
     let reach = width.hypot(height) / 2.0;
-    query_after_moves(w, targeter_finder(w, i), i, w.units[target].pos, reach, &mut near);
+    query(w, targeter_finder(w, i), i, w.units[target].pos, reach, Planes::All, &mut near);
     // Rotate into the beam's frame: θ = arctan(−1 / (d.y / d.x)), d.y / d.x in float32.
     let (o, t) = (w.units[i].pos, w.units[target].pos);
     let slope = (t[1] - o[1]) / (t[0] - o[0]);

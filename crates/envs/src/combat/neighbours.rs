@@ -40,8 +40,8 @@ pub enum Planes {
 ///
 /// The trees are rebuilt at reset and at the end of every tick. Until units move in a tick's
 /// game steps, their positions are the trees'; so the membership lists change only when units
-/// leave the game, and the positions at the tick's start are kept only for the queries made
-/// after moves (splash and beams, [`Trees::track_start`]).
+/// leave the game, and the positions at the tick's start are kept only on maps whose units
+/// query after moving (splash and beams).
 #[derive(Debug, Clone, Default)]
 pub struct Trees {
     /// `members[finder][plane]`: unit indices.
@@ -50,6 +50,8 @@ pub struct Trees {
     start: Vec<[f32; 2]>,
     /// Whether `start` is kept (a map with splash or beam units).
     track_start: bool,
+    /// Whether units may have moved since the tick's start (queries then read `start`).
+    moved: bool,
 }
 
 impl Trees {
@@ -59,6 +61,7 @@ impl Trees {
             members: std::array::from_fn(|_| std::array::from_fn(|_| Vec::with_capacity(n))),
             start: Vec::with_capacity(n),
             track_start,
+            moved: false,
         }
     }
 
@@ -80,16 +83,29 @@ impl Trees {
 
     /// Keeps the positions of the tick's start (if tracked).
     pub fn start_tick(&mut self, w: &World) {
+        self.moved = false;
         if self.track_start {
             self.start.clear();
             self.start.extend(w.units.iter().map(|u| u.pos));
         }
     }
+
+    /// Marks the start of the game steps: queries then read the tick's start positions (kept
+    /// on maps whose units query after moving).
+    pub fn start_moves(&mut self) {
+        self.moved = self.track_start;
+    }
+
+    /// Marks the end of the game steps: queries read the current positions again.
+    pub fn end_moves(&mut self) {
+        self.moved = false;
+    }
 }
 
 /// Writes to `out` (cleared first) the (unit, distance) pairs of `finder` within `radius` of
-/// `at`, for a query by unit `querier` searching `planes`, in SMAClite's order, with the
-/// current positions (SMAClite's trees' before the tick's moves).
+/// `at`, for a query by unit `querier` searching `planes`, in SMAClite's order, against the
+/// trees' positions: the current ones until the tick's game steps move units, then those of the
+/// tick's start.
 pub fn query(
     w: &World,
     finder: Finder,
@@ -99,36 +115,8 @@ pub fn query(
     planes: Planes,
     out: &mut Vec<(u16, f64)>,
 ) {
-    query_with(w, finder, querier, at, radius, planes, out, |j| w.units[j].pos);
-}
-
-/// [`query`] after the tick's moves: with the positions of the tick's start, as SMAClite's
-/// trees hold them.
-pub fn query_after_moves(
-    w: &World,
-    finder: Finder,
-    querier: usize,
-    at: [f32; 2],
-    radius: f64,
-    out: &mut Vec<(u16, f64)>,
-) {
-    debug_assert!(w.trees.track_start, "the tick's start positions are kept");
-    query_with(w, finder, querier, at, radius, Planes::All, out, |j| w.trees.start[j]);
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn query_with(
-    w: &World,
-    finder: Finder,
-    querier: usize,
-    at: [f32; 2],
-    radius: f64,
-    planes: Planes,
-    out: &mut Vec<(u16, f64)>,
-    pos: impl Fn(usize) -> [f32; 2],
-) {
     out.clear();
+    let moved = w.trees.moved.then_some(&w.trees.start);
     let q = w.ty(querier);
     let r2 = radius * radius;
     let (qx, qy) = (f64::from(at[0]), f64::from(at[1]));
@@ -142,7 +130,10 @@ fn query_with(
             continue;
         }
         for &j in &w.trees.members[finder as usize][plane as usize] {
-            let p = pos(usize::from(j));
+            let p = match moved {
+                Some(start) => start[usize::from(j)],
+                None => w.units[usize::from(j)].pos,
+            };
             let (dx, dy) = (qx - f64::from(p[0]), qy - f64::from(p[1]));
             let d2 = dx * dx + dy * dy;
             if d2 <= r2 {

@@ -188,7 +188,7 @@ impl Vec2n {
 
     /// `arr / s`: the array's precision, `s` first rounded to it.
     #[inline(always)]
-    pub fn div(self, s: Num) -> Vec2n {
+    pub fn div_scalar(self, s: Num) -> Vec2n {
         let f = self.f32;
         let k = round(s.v, f);
         Vec2n { x: round(self.x / k, f), y: round(self.y / k, f), f32: f }
@@ -222,7 +222,7 @@ impl Vec2n {
     /// `self / norm(self)`.
     #[inline(always)]
     pub fn normalize(self) -> Vec2n {
-        self.div(self.norm())
+        self.div_scalar(self.norm())
     }
 
     /// `a[0] * b[1] - a[1] * b[0]` of the elements (two rounded products, one rounded

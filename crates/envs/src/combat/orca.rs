@@ -128,16 +128,16 @@ fn unit_line(
         if d1.v < 0.0 && d1.squared() > rr2 * wl2.v {
             // Projection on the cut-off circle.
             let wl = wl2.sqrt();
-            let uw = w.div(wl);
+            let uw = w.div_scalar(wl);
             (Vec2n::of(uw.ey(), -uw.ex()), uw.scale(Num::f64(rr * INV_TIME_HORIZON) - wl))
         } else {
             // Projection on a leg.
             let leg = Num::f64((d2 - rr2).sqrt());
             let (qx, qy, rn, d2n) = (q.ex(), q.ey(), Num::f64(rr), Num::f64(d2));
             let dir = if q.det(w).v > 0.0 {
-                Vec2n::of(qx * leg - qy * rn, qx * rn + qy * leg).div(d2n)
+                Vec2n::of(qx * leg - qy * rn, qx * rn + qy * leg).div_scalar(d2n)
             } else {
-                Vec2n::of(-qx * leg - qy * rn, qx * rn - qy * leg).div(d2n)
+                Vec2n::of(-qx * leg - qy * rn, qx * rn - qy * leg).div_scalar(d2n)
             };
             (dir, dir.scale(w0.dot(dir)) - w0)
         }
@@ -145,7 +145,7 @@ fn unit_line(
         // Overlapping: resolve within one tick.
         let w = w0 - q.scale(Num::f64(INV_TIME_STEP));
         let wl = w.norm();
-        let uw = w.div(wl);
+        let uw = w.div_scalar(wl);
         (Vec2n::of(uw.ey(), -uw.ex()), uw.scale(Num::f64(rr * INV_TIME_STEP) - wl))
     };
     Line { dir, point: vel + du.scale(mult) }

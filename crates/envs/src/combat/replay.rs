@@ -174,8 +174,8 @@ impl At {
         field: &str,
         expected: impl fmt::Debug,
         got: impl fmt::Debug,
-    ) -> Mismatch {
-        Mismatch {
+    ) -> Box<Mismatch> {
+        Box::new(Mismatch {
             episode: self.episode,
             step: self.step,
             tick: self.tick,
@@ -183,7 +183,7 @@ impl At {
             field: field.to_string(),
             expected: format!("{expected:?}"),
             got: format!("{got:?}"),
-        }
+        })
     }
 }
 
@@ -214,12 +214,12 @@ pub fn parse(text: &str) -> Result<Fixture, serde_json::Error> {
 
 /// Replays every episode of `fixture`; returns the number of world ticks that matched, or the
 /// first mismatch.
-pub fn replay_all(fixture: &Fixture) -> Result<usize, Mismatch> {
+pub fn replay_all(fixture: &Fixture) -> Result<usize, Box<Mismatch>> {
     fixture.episodes.iter().enumerate().map(|(k, e)| replay(k, e)).sum()
 }
 
 /// One episode's replay (see the module doc); `index` labels mismatches.
-pub fn replay(index: usize, episode: &Episode) -> Result<usize, Mismatch> {
+pub fn replay(index: usize, episode: &Episode) -> Result<usize, Box<Mismatch>> {
     let at = At { episode: index, step: None, tick: None };
     let map = MapInfo::from_json(&format!("episode {index} map_json"), &episode.map_json, None)
         .map_err(|e| at.differ(None, "map_json", "a valid map", e.to_string()))?;
@@ -262,7 +262,7 @@ pub fn replay(index: usize, episode: &Episode) -> Result<usize, Mismatch> {
             if failure.is_some() {
                 return;
             }
-            let mut check = || -> Result<(), Mismatch> {
+            let mut check = || -> Result<(), Box<Mismatch>> {
                 let order: Vec<usize> = w.order.iter().map(|&i| uid_of[usize::from(i)]).collect();
                 if order != tick.order {
                     return Err(at.differ(None, "order", &tick.order, &order));
@@ -343,7 +343,13 @@ impl Views {
     }
 
     /// Compares with the recorded masks (if any), observations and state.
-    fn compare(&self, at: At, avail: &[Vec<u8>], obs: &[Vec<f32>], state: &[f32]) -> Result<(), Mismatch> {
+    fn compare(
+        &self,
+        at: At,
+        avail: &[Vec<u8>],
+        obs: &[Vec<f32>],
+        state: &[f32],
+    ) -> Result<(), Box<Mismatch>> {
         if !avail.is_empty() {
             compare_avail(at, &self.avail, self.n_actions, avail)?;
         }
@@ -365,7 +371,7 @@ impl Views {
 }
 
 /// Compares the masks `got` (`[N × n_actions]`) with the recorded ones.
-fn compare_avail(at: At, got: &[bool], n_actions: usize, want: &[Vec<u8>]) -> Result<(), Mismatch> {
+fn compare_avail(at: At, got: &[bool], n_actions: usize, want: &[Vec<u8>]) -> Result<(), Box<Mismatch>> {
     for (i, mask) in want.iter().enumerate() {
         let mine: Vec<u8> = got[i * n_actions..(i + 1) * n_actions].iter().map(|&b| u8::from(b)).collect();
         if &mine != mask {
@@ -399,7 +405,7 @@ fn compare_commands(
     unit_of: &[usize],
     uid_of: &[usize],
     want: &[Option<Cmd>],
-) -> Result<(), Mismatch> {
+) -> Result<(), Box<Mismatch>> {
     let at = At { tick: Some(0), ..at };
     for (uid, w) in want.iter().enumerate() {
         let got = command_of(world, unit_of[uid], uid_of);
@@ -444,7 +450,7 @@ fn compare_units(
     unit_of: &[usize],
     uid_of: &[usize],
     rows: &[Row],
-) -> Result<(), Mismatch> {
+) -> Result<(), Box<Mismatch>> {
     for (uid, row) in rows.iter().enumerate() {
         let got = row_of(world, unit_of[uid], uid_of);
         for (k, (want, got)) in row.iter().zip(&got).enumerate() {

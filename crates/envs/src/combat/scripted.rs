@@ -47,9 +47,9 @@ fn dist(a: &Unit, b: &Unit) -> f64 {
     (f64::from(a.pos[0]) - f64::from(b.pos[0])).hypot(f64::from(a.pos[1]) - f64::from(b.pos[1]))
 }
 
-impl Scene<'_> {
+impl<'a> Scene<'a> {
     /// Unit `i`.
-    fn unit(&self, i: usize) -> &Unit {
+    fn unit(&self, i: usize) -> &'a Unit {
         &self.world.units[i]
     }
 
@@ -77,7 +77,7 @@ impl Scene<'_> {
     }
 
     /// Agent `k`'s mask.
-    fn mask(&self, k: usize) -> &[bool] {
+    fn mask(&self, k: usize) -> &'a [bool] {
         let na = self.layout.n_actions;
         &self.avail[k * na..(k + 1) * na]
     }
@@ -162,25 +162,27 @@ pub(super) fn act(scene: &Scene<'_>, script: Script, actions: &mut [usize]) {
         Script::FocusFire => focus_fire(scene, false, actions),
         Script::Kite => focus_fire(scene, true, actions),
         Script::AttackNearest => attack_nearest(scene, actions),
-        Script::StandStill => {
-            for (k, a) in actions.iter_mut().enumerate() {
-                *a = if scene.unit(scene.agent(k)).alive { STOP } else { NOOP };
-            }
-        }
+        Script::StandStill => each_live_agent(scene, actions, |_, _, _, _| STOP),
+    }
+}
+
+/// Writes `decide(k, unit index, unit, mask)` for every live agent k and the no-op for the dead.
+fn each_live_agent<'a>(
+    scene: &Scene<'a>,
+    actions: &mut [usize],
+    mut decide: impl FnMut(usize, usize, &'a Unit, &'a [bool]) -> usize,
+) {
+    for (k, action) in actions.iter_mut().enumerate() {
+        let i = scene.agent(k);
+        let me = &scene.world.units[i];
+        *action = if me.alive { decide(k, i, me, scene.mask(k)) } else { NOOP };
     }
 }
 
 /// [`Script::AttackNearest`].
 fn attack_nearest(scene: &Scene<'_>, actions: &mut [usize]) {
     let w = scene.world;
-    for (k, action) in actions.iter_mut().enumerate() {
-        let i = scene.agent(k);
-        let me = scene.unit(i);
-        let mask = scene.mask(k);
-        if !me.alive {
-            *action = NOOP;
-            continue;
-        }
+    each_live_agent(scene, actions, |_, i, me, mask| {
         let nearest = |targets: &mut dyn Iterator<Item = (usize, usize)>| {
             let mut best: Option<(usize, (f64, f64))> = None;
             for (slot, j) in targets.filter(|&(slot, _)| mask[ATTACK_0 + slot]) {
@@ -192,7 +194,7 @@ fn attack_nearest(scene: &Scene<'_>, actions: &mut [usize]) {
             }
             best.map(|b| ATTACK_0 + b.0)
         };
-        *action = if w.ty(i).heals() {
+        if w.ty(i).heals() {
             let hurt = &mut (0..scene.layout.n_agents)
                 .map(|a| (a, scene.agent(a)))
                 .filter(|&(_, j)| w.units[j].hp < w.ty(j).hp);
@@ -208,8 +210,8 @@ fn attack_nearest(scene: &Scene<'_>, actions: &mut [usize]) {
             nearest(real)
                 .or_else(|| centroid(scene, scene.enemies()).and_then(|c| move_towards(mask, me, c)))
                 .unwrap_or(STOP)
-        };
-    }
+        }
+    });
 }
 
 /// [`Script::FocusFire`], or [`Script::Kite`] with `kite`.
@@ -237,18 +239,10 @@ fn focus_fire(scene: &Scene<'_>, kite: bool, actions: &mut [usize]) {
     let mut left: Vec<f64> = (0..layout.n_enemy_slots).map(|j| health(scene.slot(j))).collect();
     // The fight is on once some enemy has a target: then idle agents walk in to help.
     let fighting = scene.enemies().any(|e| scene.unit(e).target.is_some());
-    for (k, action) in actions.iter_mut().enumerate() {
-        let i = scene.agent(k);
-        let me = scene.unit(i);
-        let mask = scene.mask(k);
-        if !me.alive {
-            *action = NOOP;
-            continue;
-        }
+    each_live_agent(scene, actions, |k, i, me, mask| {
         let escape = kite.then(|| danger(scene, i).and_then(|from| retreat(scene, k, i, from)));
         if let Some(m) = escape.flatten() {
-            *action = m;
-            continue;
+            return m;
         }
         let targets = || order.iter().copied().filter(|&j| mask[ATTACK_0 + j]);
         // Shots are spread so that no target is shot past its death this step; an agent whose
@@ -259,8 +253,7 @@ fn focus_fire(scene: &Scene<'_>, kite: bool, actions: &mut [usize]) {
             if fires {
                 left[j] -= hit_value(w, i, scene.slot(j));
             }
-            *action = ATTACK_0 + j;
-            continue;
+            return ATTACK_0 + j;
         }
         // Before the fight, hold: the attack-moving enemies walk into the agents' range, which
         // exceeds their acquisition range. Enemies out of sight are walked to.
@@ -269,6 +262,6 @@ fn focus_fire(scene: &Scene<'_>, kite: bool, actions: &mut [usize]) {
             let p = scene.unit(e).pos;
             move_towards(mask, me, [f64::from(p[0]), f64::from(p[1])])
         });
-        *action = approach.unwrap_or(STOP);
-    }
+        approach.unwrap_or(STOP)
+    });
 }

@@ -101,18 +101,17 @@ fn retarget(w: &World, i: usize) -> Option<u16> {
 /// any agent attacking them at [`ATTACKER_DISTANCE`]), of healing enemies without a target, and,
 /// while an agent heals, every enemy's medivac-first candidates.
 pub fn gather_candidates(w: &mut World) {
-    let n = w.units.len();
     let mut out = std::mem::take(&mut w.potential);
     let mut picking = false;
     let enemy = |w: &World, i: usize| w.units[i].alive && !w.units[i].is_agent() && !w.units[i].decoy;
-    for i in 0..n {
+    for (i, candidates) in out.iter_mut().enumerate() {
         if enemy(w, i)
             && w.ty(i).combat == CombatType::Damage
             && w.units[i].target.is_none()
             && !retargets(w, i)
         {
             let r = w.ty(i).scan_range + w.max_radius;
-            query(w, Finder::Agents, i, w.units[i].pos, r, Planes::Targets, &mut out[i]);
+            query(w, Finder::Agents, i, w.units[i].pos, r, Planes::Targets, candidates);
             picking = true;
         }
     }
@@ -127,10 +126,10 @@ pub fn gather_candidates(w: &mut World) {
             }
         }
     }
-    for i in 0..n {
+    for (i, candidates) in out.iter_mut().enumerate() {
         if enemy(w, i) && w.ty(i).heals() && w.units[i].target.is_none() {
             let r = w.ty(i).scan_range + w.max_radius;
-            query(w, Finder::Enemies, i, w.units[i].pos, r, Planes::Targets, &mut out[i]);
+            query(w, Finder::Enemies, i, w.units[i].pos, r, Planes::Targets, candidates);
         }
     }
     w.potential = out;
@@ -138,7 +137,7 @@ pub fn gather_candidates(w: &mut World) {
         w.agent_units.iter().any(|&a| w.units[usize::from(a)].alive && w.ty(usize::from(a)).heals());
     if agents_heal && w.enemy_ai == EnemyAi::AttackMove {
         let mut out = std::mem::take(&mut w.priority);
-        for i in 0..n {
+        for (i, candidates) in out.iter_mut().enumerate() {
             let target_heals = w.units[i].target.is_some_and(|t| w.ty(usize::from(t)).heals());
             if enemy(w, i)
                 && w.ty(i).combat == CombatType::Damage
@@ -146,7 +145,7 @@ pub fn gather_candidates(w: &mut World) {
                 && !target_heals
             {
                 let r = w.ty(i).scan_range + w.max_radius;
-                query(w, Finder::Agents, i, w.units[i].pos, r, Planes::Targets, &mut out[i]);
+                query(w, Finder::Agents, i, w.units[i].pos, r, Planes::Targets, candidates);
             }
         }
         w.priority = out;
@@ -205,7 +204,7 @@ fn walk(w: &World, i: usize, goal: Vec2n) -> Vec2n {
     };
     let d = goal - w.units[i].pos_n();
     let dist = d.norm();
-    if dist.v == 0.0 { Vec2n::ZERO } else { d.scale(Num::f64(speed.unwrap_or(t.speed))).div(dist) }
+    if dist.v == 0.0 { Vec2n::ZERO } else { d.scale(Num::f64(speed.unwrap_or(t.speed))).div_scalar(dist) }
 }
 
 /// `AttackUnitCommand.prepare_velocity`: stand (and mark the unit attacking) if the target is

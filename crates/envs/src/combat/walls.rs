@@ -26,7 +26,8 @@ pub fn obstacle_lines(u: &Unit, r: f64, o: &Obstacle, lines: &mut Vec<Line>) {
     for i in 0..4 {
         let (v1, v2) = (point(i), point((i + 1) % 4));
         // Only edges the unit is strictly outside of (`left_of`).
-        if !((v1 - pos).det(v2 - v1).v < 0.0) {
+        let outside = (v1 - pos).det(v2 - v1).v < 0.0;
+        if !outside {
             continue;
         }
         let q1 = v1 - pos;
@@ -63,8 +64,8 @@ pub fn obstacle_lines(u: &Unit, r: f64, o: &Obstacle, lines: &mut Vec<Line>) {
         let legs = |q: Vec2n, dist_sq: f64| {
             let leg = Num::f64((dist_sq - rsq).sqrt());
             let (qx, qy, d) = (q.ex(), q.ey(), Num::f64(dist_sq));
-            let left = Vec2n::of(qx * leg - qy * rn, qx * rn + qy * leg).div(d);
-            let right = Vec2n::of(qx * leg + qy * rn, -qx * rn + qy * leg).div(d);
+            let left = Vec2n::of(qx * leg - qy * rn, qx * rn + qy * leg).div_scalar(d);
+            let right = Vec2n::of(qx * leg + qy * rn, -qx * rn + qy * leg).div_scalar(d);
             (left, right)
         };
         let (mut i1, mut i2) = (i, (i + 1) % 4);

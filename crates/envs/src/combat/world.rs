@@ -3,7 +3,7 @@
 //!
 //! One tick, in SMAClite's order:
 //! 1. every live unit drops targets its command no longer allows ([`super::targeting`]);
-//! 2.–4. attack-moving enemies gather candidate targets;
+//! 2. attack-moving enemies gather candidate targets (SMAClite's steps 2–4);
 //! 5. every live unit turns its command into a preferred velocity (enemies pick targets here);
 //! 6. ORCA turns the preferred velocities into collision-free ones ([`super::orca`]);
 //! 7. the live units are shuffled by SMAClite's PCG64 stream ([`super::rng`]);
@@ -477,10 +477,12 @@ impl World {
         self.order.clear();
         self.order.extend((0..self.units.len() as u16).filter(|&i| self.units[usize::from(i)].alive));
         self.rng.shuffle(&mut self.order);
+        self.trees.start_moves();
         let mut reward = 0.0;
         for k in 0..self.order.len() {
             reward += damage::game_step(self, usize::from(self.order[k]));
         }
+        self.trees.end_moves();
         let mut died = false;
         for u in &mut self.units {
             if u.alive && u.hp == 0.0 {
