@@ -185,8 +185,12 @@ pub fn write_avail(layout: &Layout, w: &World, avail: &mut [bool]) {
         if w.ty(ui).heals() {
             for (k, &a) in w.agent_units.iter().enumerate() {
                 let a = usize::from(a);
-                if a != ui && w.units[a].alive && !w.ty(a).heals() {
-                    mask[ATTACK_0 + k] = can_target(a);
+                // An agent index past the action count (a map with fewer enemies than
+                // agents and a healer not last) is left out, where SMAClite would fail.
+                if let Some(m) =
+                    mask.get_mut(ATTACK_0 + k).filter(|_| a != ui && w.units[a].alive && !w.ty(a).heals())
+                {
+                    *m = can_target(a);
                 }
             }
         } else {
@@ -239,10 +243,9 @@ impl Encoder {
             let heals = w.ty(ui).heals();
             for &(j, d) in if heals { &self.agents } else { &self.enemies } {
                 let j = usize::from(j);
-                if j != ui {
-                    let slot = usize::from(w.units[j].slot);
-                    self.attackable[ATTACK_0 + slot] =
-                        w.units[j].hp != 0.0 && me.hp != 0.0 && d <= SHOOT_RANGE;
+                let slot = ATTACK_0 + usize::from(w.units[j].slot);
+                if let Some(bit) = self.attackable.get_mut(slot).filter(|_| j != ui) {
+                    *bit = w.units[j].hp != 0.0 && me.hp != 0.0 && d <= SHOOT_RANGE;
                 }
             }
             for (d, f) in o[..4].iter_mut().enumerate() {
@@ -255,7 +258,7 @@ impl Encoder {
                 }
                 let slot = usize::from(e.slot);
                 let row = &mut o[layout.enemy_row(slot)];
-                row[0] = f32::from(u8::from(self.attackable[ATTACK_0 + slot]));
+                row[0] = f32::from(u8::from(self.attackable.get(ATTACK_0 + slot).copied().unwrap_or(false)));
                 fill_row(row, w, &me, j, dist, layout.enemy_shield);
                 seen[slot] = true;
             }

@@ -96,9 +96,10 @@ fn new_velocity(w: &World, i: usize, buf: &mut Lines) -> Vec2n {
             other.pref.any(),
         ));
     }
-    let (done, result) = lp2(&buf.lines, t.speed, u.pref, false);
+    let speed = (t.speed, t.speed_sq);
+    let (done, result) = lp2(&buf.lines, speed, u.pref, false);
     if done < buf.lines.len() {
-        lp3(&buf.lines, n_obstacle, done, t.speed, result, &mut buf.projected)
+        lp3(&buf.lines, n_obstacle, done, speed, result, &mut buf.projected)
     } else {
         result
     }
@@ -196,10 +197,10 @@ fn lp1(lines: &[Line], i: usize, vmax2: f64, opt: Vec2n, direction: bool) -> Opt
     })
 }
 
-/// `linear_program_2`: satisfies the lines in order; returns how many it satisfied (all, or
-/// the index of the first infeasible one) and the velocity so far.
-fn lp2(lines: &[Line], vmax: f64, opt: Vec2n, direction: bool) -> (usize, Vec2n) {
-    let vmax2 = pow2(vmax);
+/// `linear_program_2` with speed limit `vmax` (and `vmax ** 2`): satisfies the lines in order;
+/// returns how many it satisfied (all, or the index of the first infeasible one) and the
+/// velocity so far.
+fn lp2(lines: &[Line], (vmax, vmax2): (f64, f64), opt: Vec2n, direction: bool) -> (usize, Vec2n) {
     let mut result = if direction {
         opt.scale(Num::f64(vmax))
     } else if opt.dot(opt).v > vmax2 {
@@ -225,7 +226,7 @@ fn lp3(
     lines: &[Line],
     n_obstacle: usize,
     begin: usize,
-    vmax: f64,
+    vmax: (f64, f64),
     mut result: Vec2n,
     projected: &mut Vec<Line>,
 ) -> Vec2n {
@@ -264,8 +265,8 @@ mod tests {
     #[test]
     fn a_free_unit_keeps_its_preferred_velocity_capped_at_its_speed() {
         let opt = Vec2n::f64(3.0, 4.0);
-        assert_eq!(lp2(&[], 10.0, opt, false), (0, opt));
-        let (_, capped) = lp2(&[], 2.5, opt, false);
+        assert_eq!(lp2(&[], (10.0, 100.0), opt, false), (0, opt));
+        let (_, capped) = lp2(&[], (2.5, 6.25), opt, false);
         assert!((capped.x - 1.5).abs() < 1e-12 && (capped.y - 2.0).abs() < 1e-12);
     }
 
@@ -281,7 +282,7 @@ mod tests {
             0.8,
             false,
         );
-        let (_, v) = lp2(&[line], 3.15, Vec2n::f32(3.15, 0.0), false);
+        let (_, v) = lp2(&[line], (3.15, pow2(3.15)), Vec2n::f32(3.15, 0.0), false);
         assert!(v.x < 3.15 && v.x * v.x + v.y * v.y <= 3.15 * 3.15 + 1e-9, "{v:?}");
         // The velocity found lies in the half-plane.
         assert!(line.dir.det(line.point - v).v <= 1e-12);

@@ -9,6 +9,7 @@
 //! with its `targeter_kwargs` (KAMIKAZE: `radius`; LASER_BEAM: `width`, `height`).
 
 use super::json::{self, Fields, Json, one_of};
+use super::num::pow2;
 use crate::env::EnvError;
 
 /// SMAClite's attack range of melee units (`unit_type.py` `MELEE_ATTACK_RANGE`).
@@ -134,6 +135,8 @@ pub struct UnitType {
     pub cooldown: f64,
     /// Top speed (map units per second).
     pub speed: f64,
+    /// `speed ** 2` (as Python squares it).
+    pub speed_sq: f64,
     /// Weapon range, edge to edge.
     pub attack_range: f64,
     /// Diameter.
@@ -271,6 +274,7 @@ impl UnitType {
             damage,
             cooldown,
             speed,
+            speed_sq: pow2(speed),
             attack_range,
             size,
             radius: size / 2.0,
