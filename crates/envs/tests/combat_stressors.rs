@@ -1,39 +1,85 @@
-//! The paper's Table 2 stressors: occlusion drops visible rows at rate σ, independently;
-//! noise has std D on the continuous features only; neither changes the battle; decoys look
-//! like enemies, never fight, never decide the battle, and pay a bounded low-value reward.
+//! The paper's Table 2 stressors on SMAClite: with every stressor off each preset of every map
+//! is SMAClite; occlusion drops seen rows at rate σ, independently; noise has std D on the
+//! continuous features only; neither changes the battle; decoys look like enemies, never fight,
+//! never decide the battle, and pay a bounded low-value reward.
 
 mod combat_support;
 
 use combat_support::Runner;
 use evagen_envs::combat::{
-    ATTACK_0, CombatConfig, CombatOptions, Layout, METRICS, MOVE_NORTH, MapId, STOP, Script, Team,
+    ATTACK_0, CombatConfig, CombatOptions, EnemyAi, Layout, METRICS, MOVE_NORTH, MapInfo, STOP, Script,
+    presets,
 };
 use evagen_envs::env_rng;
 
 /// Every observation row's range: enemy rows, then ally rows.
 fn rows(l: &Layout) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
-    (0..l.n_enemy_slots).map(|j| l.enemy_row(j)).chain((0..l.n_agents - 1).map(|k| l.ally_row(k)))
+    (0..l.n_rows()).map(|k| l.row(k))
+}
+
+fn map(name: &str) -> MapInfo {
+    MapInfo::built_in(name).unwrap()
+}
+
+#[test]
+fn every_preset_of_every_map_with_its_stressors_off_is_smaclite() {
+    // SMAClite's rules (attack-move everywhere) and dense reward: the same observations, state,
+    // masks, rewards and ends, step for step, under random play.
+    for name in MapInfo::built_in_names() {
+        let smaclite = CombatConfig::smaclite(map(name));
+        for preset in presets() {
+            let config = CombatConfig::preset(map(name), preset).unwrap().without_stressors();
+            let config = CombatConfig {
+                options: CombatOptions { enemy_ai: EnemyAi::AttackMove, ..config.options },
+                ..config
+            };
+            let (mut a, mut b) = (Runner::new(smaclite.clone()), Runner::new(config));
+            let mut rng = env_rng(11, 0);
+            for seed in 0..2 {
+                a.reset(seed);
+                b.reset(seed);
+                for t in 0..40 {
+                    assert_eq!(
+                        (&a.obs, &a.state, &a.avail),
+                        (&b.obs, &b.state, &b.avail),
+                        "{name}/{preset} step {t}"
+                    );
+                    a.random(&mut rng);
+                    b.actions.copy_from_slice(&a.actions);
+                    let (x, y) = (a.step(), b.step());
+                    assert_eq!(
+                        (x.reward, x.terminated, x.truncated),
+                        (y.reward, y.terminated, y.truncated),
+                        "{name}/{preset}"
+                    );
+                    if x.done() {
+                        break;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Plays `episodes` scripted episodes of `stressed` next to its clean twin with the same seeds
 /// and actions, checks that the battles stay identical, and hands every agent's pair of
-/// observations (clean, stressed) to `compare`. Seeds start at `1000 × map index` so that
-/// different maps draw independent stressor streams.
-fn lockstep(stressed: CombatConfig, episodes: u64, mut compare: impl FnMut(&Layout, &[f32], &[f32])) {
-    let clean_config = CombatConfig {
-        occlusion: 0.0,
-        noise: 0.0,
-        options: CombatOptions { script: Script::FocusFire, ..CombatOptions::default() },
-        ..stressed
-    };
-    let (mut clean, mut noisy) = (Runner::new(clean_config), Runner::new(stressed));
+/// observations (clean, stressed) to `compare`. Seeds start at `first`.
+fn lockstep(
+    stressed: CombatConfig,
+    first: u64,
+    episodes: u64,
+    mut compare: impl FnMut(&Layout, &[f32], &[f32]),
+) {
+    let options = CombatOptions { script: Script::FocusFire, ..CombatOptions::default() };
+    let clean_config = CombatConfig { occlusion: 0.0, noise: 0.0, options, ..stressed.clone() };
+    let (mut clean, mut noisy) =
+        (Runner::new(clean_config), Runner::new(CombatConfig { options, ..stressed }));
     let mut rng = env_rng(4, 4);
-    let first = 1000 * stressed.map as u64;
     for seed in first..first + episodes {
         clean.reset(seed);
         noisy.reset(seed);
         loop {
-            assert_eq!(clean.env.units(), noisy.env.units(), "stressors changed the battle");
+            assert_eq!(clean.env.world().units, noisy.env.world().units, "stressors changed the battle");
             assert_eq!(clean.state, noisy.state, "stressors reached the state");
             assert_eq!(clean.avail, noisy.avail, "stressors reached the masks");
             let l = *clean.env.layout();
@@ -57,16 +103,13 @@ fn z_score(k: usize, n: usize, p: f64) -> f64 {
 }
 
 #[test]
-fn occlusion_drops_visible_rows_independently_at_rate_sigma() {
-    let cases = [
-        (MapId::EightMarines, 0.1, 40),
-        (MapId::ThreeMarines, 0.3, 150),
-        (MapId::TwoMarinesVsZealot, 0.3, 150),
-    ];
-    for (map, sigma, episodes) in cases {
-        let config = CombatConfig { occlusion: sigma, ..CombatConfig::clean(map) };
+fn occlusion_drops_seen_rows_independently_at_rate_sigma() {
+    for (k, (name, sigma, episodes)) in
+        [("8m", 0.1, 40), ("3m", 0.3, 150), ("2s3z", 0.3, 30)].into_iter().enumerate()
+    {
+        let config = CombatConfig { occlusion: sigma, ..CombatConfig::preset(map(name), "CBC").unwrap() };
         let (mut trials, mut dropped, mut pairs, mut both) = (0, 0, 0, 0);
-        lockstep(config, episodes, |l, clean, occluded| {
+        lockstep(config, 1000 * k as u64, episodes, |l, clean, occluded| {
             let mut drops = Vec::new();
             for r in rows(l) {
                 let (c, o) = (&clean[r.clone()], &occluded[r]);
@@ -84,37 +127,38 @@ fn occlusion_drops_visible_rows_independently_at_rate_sigma() {
                 pairs += 1;
                 both += usize::from(w[0] && w[1]);
             }
-            let (move_c, move_o) = (&clean[..4], &occluded[..4]);
-            assert_eq!(move_c, move_o);
+            assert_eq!(clean[..4], occluded[..4]);
             assert_eq!(clean[l.own()], occluded[l.own()]);
         });
         let p = f64::from(sigma);
         let (z, z2) = (z_score(dropped, trials, p), z_score(both, pairs, p * p));
         println!(
-            "occlusion {map:?} σ={sigma}: dropped {dropped}/{trials} = {:.4} (z = {z:.2}); adjacent pairs {both}/{pairs} (z = {z2:.2})",
-            dropped as f64 / trials as f64
+            "occlusion {name} σ={sigma}: dropped {dropped}/{trials} (z = {z:.2}); adjacent pairs {both}/{pairs} (z = {z2:.2})"
         );
-        assert!(trials > 5000 && z.abs() < 4.0 && z2.abs() < 4.0);
+        assert!(trials > 5000 && z.abs() < 4.0 && z2.abs() < 4.0, "{name}");
     }
 }
 
 #[test]
 fn noise_has_std_d_on_continuous_features_only() {
     let d = 0.1_f32;
-    for preset in ["NOI-L", "DPD"] {
-        let config = CombatConfig::preset(MapId::ThreeMarines, preset).unwrap();
+    for (k, preset) in ["NOI-L", "DPD"].into_iter().enumerate() {
+        let config = CombatConfig::preset(map("2s3z"), preset).unwrap();
         assert_eq!(config.noise, d);
         let (mut n, mut sum, mut sum_sq) = (0usize, 0.0f64, 0.0f64);
-        lockstep(config, 30, |l, clean, noisy| {
+        lockstep(config, 100 * k as u64, 12, |l, clean, noisy| {
             assert_eq!(clean[..4], noisy[..4], "move flags are binary");
-            for r in rows(l) {
-                let (c, o) = (&clean[r.clone()], &noisy[r]);
+            for (r, range) in rows(l).enumerate() {
+                let (c, o) = (&clean[range.clone()], &noisy[range]);
                 if c.iter().all(|&x| x == 0.0) || o.iter().all(|&x| x == 0.0) {
-                    continue; // hidden, or dropped by DPD's occlusion
+                    continue; // not seen, or dropped by DPD's occlusion
                 }
+                let n_cont =
+                    5 + usize::from(if r < l.n_enemy_slots { l.enemy_shield } else { l.ally_shield });
                 assert_eq!(c[0], o[0], "flags are binary");
-                // dist, health ∈ [0, 1]; dx, dy ∈ [−1, 1].
-                for (k, (&cv, &ov)) in c.iter().zip(o).enumerate().skip(1) {
+                assert_eq!(c[n_cont..], o[n_cont..], "unit-type one-hots are binary");
+                // dist, health, shield ∈ [0, 1]; dx, dy ∈ [−1, 1].
+                for (k, (&cv, &ov)) in c.iter().zip(o).enumerate().take(n_cont).skip(1) {
                     let lo = if k == 2 || k == 3 { -1.0 } else { 0.0 };
                     assert!((lo..=1.0).contains(&ov), "feature {k} = {ov} out of range");
                     if cv - 4.0 * d > lo && cv + 4.0 * d < 1.0 {
@@ -123,8 +167,13 @@ fn noise_has_std_d_on_continuous_features_only() {
                     }
                 }
             }
-            let own = noisy[l.own()][0];
-            assert!((0.0..=1.0).contains(&own));
+            let (own, n_own) = (l.own(), 1 + usize::from(l.ally_shield));
+            assert_eq!(
+                clean[own.start + n_own..own.end],
+                noisy[own.start + n_own..own.end],
+                "own unit-type one-hot"
+            );
+            assert!(noisy[own.start..own.start + n_own].iter().all(|x| (0.0..=1.0).contains(x)));
         });
         let mean = sum / n as f64;
         let std = (sum_sq / n as f64 - mean * mean).sqrt();
@@ -138,34 +187,36 @@ fn noise_has_std_d_on_continuous_features_only() {
 
 #[test]
 fn decoys_look_like_enemies_and_only_the_state_marks_them() {
-    for map in MapId::ALL {
-        let mut run = Runner::new(CombatConfig::preset(map, "DEC-L").unwrap());
+    for name in ["2m_vs_1z", "3m", "8m", "2s3z"] {
+        let mut run = Runner::preset(name, "DEC-L");
         let mut real_slots = std::collections::BTreeSet::new();
         for seed in 0..20 {
             run.reset(seed);
             let l = *run.env.layout();
-            let units = run.env.units();
-            assert_eq!(units.iter().filter(|u| u.team == Team::Decoy).count(), 10);
-            for (j, &u) in run.env.slots().iter().enumerate() {
-                let unit = &units[usize::from(u)];
+            let w = run.env.world();
+            assert_eq!(w.units.iter().filter(|u| u.decoy).count(), 10);
+            for (j, &u) in w.slot_units.iter().enumerate() {
+                let u = usize::from(u);
+                let unit = &w.units[u];
                 let flag = run.state[l.state_enemy_row(j).end - 1];
-                assert_eq!(flag, f32::from(unit.team == Team::Decoy), "state decoy flag of slot {j}");
-                assert_eq!((unit.kind, unit.hp), (map.scenario().enemy, map.scenario().enemy.stats().hp));
-                if unit.team == Team::Enemy {
+                assert_eq!(flag, f32::from(u8::from(unit.decoy)), "state decoy flag of slot {j}");
+                assert!(!unit.is_agent() && unit.hp == w.ty(u).hp);
+                if !unit.decoy {
                     real_slots.insert(j);
                 }
                 // Seen rows have the same form for decoys and enemies: full health (and shield).
                 for i in 0..l.n_agents {
                     let row = &run.obs_of(i)[l.enemy_row(j)];
                     if row.iter().any(|&x| x != 0.0) {
-                        assert!(row[4..].iter().all(|&x| x == 1.0), "{row:?}");
+                        let shield = usize::from(l.enemy_shield);
+                        assert!(row[4..5 + shield].iter().all(|&x| x == 1.0), "{row:?}");
                     }
                 }
             }
         }
         assert!(
-            real_slots.len() > map.scenario().n_enemies,
-            "{map:?}: enemy slots never move: {real_slots:?}"
+            real_slots.len() > run.env.world().n_enemies,
+            "{name}: enemy slots never move: {real_slots:?}"
         );
     }
 }
@@ -173,31 +224,30 @@ fn decoys_look_like_enemies_and_only_the_state_marks_them() {
 #[test]
 fn decoys_never_fight_nor_decide_the_battle() {
     let mut rng = env_rng(8, 8);
-    for map in MapId::ALL {
-        let mut run = Runner::new(CombatConfig::preset(map, "DEC-L").unwrap());
-        let n = map.scenario().n_allies;
+    for name in ["3m", "8m", "2m_vs_1z"] {
+        let mut run = Runner::preset(name, "DEC-L");
         let mut wins = 0;
         for seed in 0..20 {
             run.reset(seed);
             loop {
                 run.scripted(&mut rng);
                 let out = run.step();
-                for u in run.env.units() {
-                    match u.team {
-                        Team::Decoy => assert!(u.fired_at.is_none() && u.target.is_none(), "{u:?}"),
-                        Team::Enemy => assert!(u.target.is_none_or(|t| usize::from(t) < n), "{u:?}"),
-                        Team::Ally => {}
+                let w = run.env.world();
+                for u in &w.units {
+                    if u.decoy {
+                        assert!(u.fired_at.is_none() && u.target.is_none(), "{u:?}");
+                    } else if !u.is_agent() {
+                        assert!(u.target.is_none_or(|t| w.units[usize::from(t)].is_agent()), "{u:?}");
                     }
                 }
-                let alive = |t: Team| run.env.units().iter().filter(|u| u.team == t && u.alive()).count();
-                let (allies, enemies, decoys) = (alive(Team::Ally), alive(Team::Enemy), alive(Team::Decoy));
+                let (allies, enemies, decoys) = (w.agents_alive(), w.enemies_alive(), w.decoys_alive());
                 assert_eq!(
                     out.terminated,
                     allies == 0 || enemies == 0,
                     "decoys must not keep a battle going"
                 );
                 if let Some(m) = out.metrics {
-                    assert_eq!(m.success, enemies == 0 && allies > 0);
+                    assert_eq!(m.success, enemies == 0);
                     // The scripted policy ignores decoys, so every win leaves all ten standing.
                     if m.success {
                         wins += 1;
@@ -208,15 +258,15 @@ fn decoys_never_fight_nor_decide_the_battle() {
                 }
             }
         }
-        println!("decoys {map:?}: focus fire wins {wins}/20 with decoys on the field");
-        assert!(wins > 0, "{map:?}");
+        println!("decoys {name}: focus fire wins {wins}/20 with decoys on the field");
+        assert!(wins > 0, "{name}");
     }
 }
 
 #[test]
 fn shooting_decoys_pays_a_bounded_low_value_reward() {
     // Agents that hunt decoys only: nearest attackable decoy, else walk to the nearest decoy.
-    let mut run = Runner::new(CombatConfig::preset(MapId::EightMarines, "DEC-L").unwrap());
+    let mut run = Runner::preset("8m", "DEC-L");
     let rate = run.env.decoy_rate();
     // Ten marines of 45 hp pay 10 % of the win reward in total.
     assert!((rate * 10.0 * 45.0 - 0.1 * 200.0).abs() < 1e-4, "{rate}");
@@ -226,24 +276,27 @@ fn shooting_decoys_pays_a_bounded_low_value_reward() {
         run.reset(seed);
         let mut returned = 0.0;
         loop {
-            let units = run.env.units();
+            let w = run.env.world();
             for (i, a) in run.actions.iter_mut().enumerate() {
-                let me = &units[i];
-                let decoys = run.env.slots().iter().enumerate().filter(|&(_, &u)| {
-                    let d = &units[usize::from(u)];
-                    d.team == Team::Decoy && d.alive()
-                });
-                let nearest = decoys.min_by(|x, y| {
-                    let dist = |s: &u8| me.pos.dist(units[usize::from(*s)].pos);
-                    dist(x.1).total_cmp(&dist(y.1))
-                });
+                let me = &w.units[w.agent(i)];
+                let dist = |u: usize| {
+                    let p = w.units[u].pos;
+                    (p[0] - me.pos[0]).hypot(p[1] - me.pos[1])
+                };
+                let nearest = w
+                    .slot_units
+                    .iter()
+                    .enumerate()
+                    .filter(|&(_, &u)| w.units[usize::from(u)].decoy && w.units[usize::from(u)].alive)
+                    .min_by(|x, y| dist(usize::from(*x.1)).total_cmp(&dist(usize::from(*y.1))));
                 *a = match nearest {
-                    _ if !me.alive() => 0,
+                    _ if !me.alive => 0,
                     Some((j, _)) if run.avail[i * na + ATTACK_0 + j] => ATTACK_0 + j,
                     Some((_, &u)) => {
-                        let to = units[usize::from(u)].pos - me.pos;
-                        let dirs = [to.y > 0.0, to.y < 0.0, to.x > 0.0, to.x < 0.0];
-                        let big = if to.x.abs() > to.y.abs() { [2, 3] } else { [0, 1] };
+                        let p = w.units[usize::from(u)].pos;
+                        let to = [p[0] - me.pos[0], p[1] - me.pos[1]];
+                        let dirs = [to[1] > 0.0, to[1] < 0.0, to[0] > 0.0, to[0] < 0.0];
+                        let big = if to[0].abs() > to[1].abs() { [2, 3] } else { [0, 1] };
                         big.into_iter()
                             .find(|&d| dirs[d] && run.avail[i * na + MOVE_NORTH + d])
                             .map_or(STOP, |d| MOVE_NORTH + d)
