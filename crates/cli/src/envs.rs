@@ -7,7 +7,7 @@ use evagen_envs::{EnvOptions, registry};
 /// config (`combat.collisions`, `combat.enemy_ai`, `combat.script`).
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct EnvOptionArgs {
-    /// Set an env option, e.g. `--set combat.collisions=push` (repeatable; the `[combat]` keys
+    /// Set an env option, e.g. `--set combat.enemy_ai=attack_move` (repeatable; the `[combat]` keys
     /// of `evagen config --defaults`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,

@@ -25,7 +25,7 @@ pub(crate) struct Found {
 
 /// Runs of one identity: the same config but for the seed.
 pub(crate) struct Group {
-    /// `env (options)`, e.g. `3m/CBC (collisions=push)`.
+    /// `env (options)`, e.g. `3m/CBC (enemy_ai=attack_move)`.
     pub(crate) env: String,
     /// The method, with the keys this group differs in from others of its env and method, e.g.
     /// `mappo [steps=100000]`.
@@ -119,12 +119,12 @@ pub(crate) fn group(runs: Vec<Found>) -> Vec<Group> {
             Some(options) => format!("{} ({options})", c.env),
             None => c.env.clone(),
         };
-        let identity = Config { seed: 0, keep_checkpoints: 0, ..c.clone() }.to_toml();
+        let identity = Config { seed: 0, keep_checkpoints: 0, ..c.canonical() }.to_toml();
         by_identity.entry((env, c.label(), identity)).or_default().push(run);
     }
     let mut keys: BTreeMap<(String, String), Vec<String>> = BTreeMap::new();
-    let firsts: Vec<(&(String, String, String), &Config)> =
-        by_identity.iter().map(|(k, runs)| (k, &runs[0].config)).collect();
+    let firsts: Vec<(&(String, String, String), Config)> =
+        by_identity.iter().map(|(k, runs)| (k, runs[0].config.canonical())).collect();
     for (a, ca) in &firsts {
         for (b, cb) in &firsts {
             if (&a.0, &a.1) == (&b.0, &b.1) {

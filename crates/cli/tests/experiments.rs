@@ -287,7 +287,7 @@ fn oversized_ignored_and_conflicting_inputs_are_refused_by_name() {
         (&["train"], "nothing to train"),
         (&["train", "--env", "pass/CRB", "--checkpoint", "5"], "give --resume DIR too"),
         (&["train", "--env", "pass/CRB", "--set", "eva.ddim_steps=1"], "would be ignored"),
-        (&["train", "--env", "pass/CRB", "--set", "combat.collisions=push"], "only combat envs read it"),
+        (&["train", "--env", "pass/CRB", "--set", "combat.enemy_ai=retarget"], "only combat envs read it"),
         (&["train", "--env", "pass/CRB", "--set", "env=pass/PFS"], "--env and --set env=… both given"),
         (&["report", ".", "--threshold", "2"], "a success rate in (0, 1]"),
         (&["bench", "train", "--iterations", "0"], "--iterations must be at least 1"),

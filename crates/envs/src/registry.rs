@@ -15,7 +15,7 @@ pub struct EnvOptions {
 
 impl EnvOptions {
     /// The options that change how env `name` plays, where they differ from the defaults (e.g.
-    /// `collisions=push` for a combat env; `None` under the defaults or when its suite has none).
+    /// `enemy_ai=attack_move` for a combat env; `None` under the defaults or when its suite has none).
     pub fn label_for(&self, name: &str) -> Option<String> {
         combat::handles(name).then(|| self.combat.rules_label()).flatten()
     }

@@ -27,7 +27,7 @@
 //! directories.
 //!
 //! A run's identity is everything that defines it: env, method, seed and the whole resolved
-//! config. The directory of a planned run is taken for it only if its `config.toml` resolves
+//! config, as far as the run reads it ([`Config::canonical`]). The directory of a planned run is taken for it only if its `config.toml` resolves
 //! to the same config (the budget `steps` and `keep_checkpoints` aside); otherwise the run
 //! [`Progress::Differs`] and running it is an error that names the keys, unless forced. A run
 //! that reached the sweep's budget is completed (a longer one counts for the sweep cut at its
@@ -255,7 +255,7 @@ pub fn progress_of(dir: &Path, config: &Config) -> Result<Progress, Error> {
     let Some(found) = run::read_config(dir)? else {
         return Ok(Progress::New);
     };
-    let differs = found.differences_except(config, &NOT_IDENTITY);
+    let differs = found.canonical().differences_except(&config.canonical(), &NOT_IDENTITY);
     if !differs.is_empty() {
         return Ok(Progress::Differs(differs));
     }

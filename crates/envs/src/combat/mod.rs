@@ -75,16 +75,48 @@ pub const DENSE_PRESET: &str = "dense";
 
 /// How units keep out of each other (`combat.collisions`).
 ///
-/// Only SMAClite's ORCA is left. The suite's first rule, `push` (overlaps pushed apart after
-/// moving, SMAX's), and the in-between ORCA variant with look-ahead and a separation pass were
-/// removed with issue 29: under SMAClite's tick they would no longer reproduce the trajectories
-/// they were kept for, and SMAClite needs neither.
+/// Only SMAClite's ORCA is simulated. The suite's first rule, `push` (overlaps pushed apart
+/// after moving, SMAX's), and the in-between ORCA variant with look-ahead and a separation pass
+/// were removed with issue 29: under SMAClite's tick they would no longer reproduce the
+/// trajectories they were kept for, and SMAClite needs neither. `push` is still read, so that
+/// the configs of runs made under it parse and are told apart; it builds no env.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Collisions {
     /// SMAClite's ORCA: standing units are never moved, walls are obstacle lines.
     #[default]
     Orca,
+    /// The suite's first rule, removed (only old runs' configs hold it).
+    Push,
+}
+
+/// Which version of the combat rules a run was made under (`combat.rules`): a run's config
+/// names it so that runs of rules this build no longer simulates are never taken for runs of
+/// today's. A config without the key is from before SMAClite's rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rules {
+    /// SMAClite's rules tick for tick (issue 29; `research/smaclite.md`).
+    #[default]
+    Smaclite,
+    /// This suite's rules before issue 29 (its first rules and its first ORCA): only read from
+    /// old runs' configs, never simulated by this build.
+    BeforeSmaclite,
+}
+
+impl Rules {
+    /// What a config without `combat.rules` was made under.
+    fn absent() -> Rules {
+        Rules::BeforeSmaclite
+    }
+
+    /// The config spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Rules::Smaclite => "smaclite",
+            Rules::BeforeSmaclite => "before_smaclite",
+        }
+    }
 }
 
 /// How the scripted enemy picks its targets (`combat.enemy_ai`).
@@ -112,6 +144,7 @@ impl Collisions {
     pub fn name(self) -> &'static str {
         match self {
             Collisions::Orca => "orca",
+            Collisions::Push => "push",
         }
     }
 }
@@ -140,6 +173,9 @@ impl EnemyAi {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CombatOptions {
+    /// The version of the rules (absent from a config: before SMAClite's).
+    #[serde(default = "Rules::absent")]
+    pub rules: Rules,
     /// Collision model.
     pub collisions: Collisions,
     /// Enemy targeting.
@@ -154,7 +190,30 @@ impl CombatOptions {
     /// training or evaluation.
     pub fn rules_label(&self) -> Option<String> {
         let default = CombatOptions::default();
-        (self.enemy_ai != default.enemy_ai).then(|| format!("enemy_ai={}", self.enemy_ai.name()))
+        let mut parts = Vec::new();
+        if self.rules != default.rules {
+            parts.push(format!("rules={}", self.rules.name()));
+        }
+        if self.collisions != default.collisions {
+            parts.push(format!("collisions={}", self.collisions.name()));
+        }
+        if self.enemy_ai != default.enemy_ai {
+            parts.push(format!("enemy_ai={}", self.enemy_ai.name()));
+        }
+        (!parts.is_empty()).then(|| parts.join(", "))
+    }
+
+    /// Refuses rules this build does not simulate: runs made under them can be read
+    /// (reports, tables), not resumed or evaluated.
+    pub fn check_simulated(&self) -> Result<(), EnvError> {
+        if self.rules == Rules::BeforeSmaclite || self.collisions == Collisions::Push {
+            return Err(EnvError::InvalidConfig(format!(
+                "combat rules `{}` are not simulated by this build (SMAClite's rules replaced them in issue 29): \
+                 use an evagen built before that change to resume or evaluate runs made under them",
+                self.rules_label().unwrap_or_default()
+            )));
+        }
+        Ok(())
     }
 }
 
@@ -300,6 +359,9 @@ pub fn build(name: &str, options: &CombatOptions) -> Option<Result<Box<dyn Multi
     } else {
         MapInfo::built_in(map_name)?
     };
+    if let Err(e) = options.check_simulated() {
+        return Some(Err(e));
+    }
     match CombatConfig::preset(map, preset) {
         Some(config) => {
             let config = CombatConfig { options: *options, ..config };
@@ -331,7 +393,21 @@ mod tests {
         assert_eq!(scripted.rules_label(), None, "the scripted policy is no rule");
         let smaclite = CombatOptions { enemy_ai: EnemyAi::AttackMove, ..scripted };
         assert_eq!(smaclite.rules_label().as_deref(), Some("enemy_ai=attack_move"));
-        assert!(serde_json::from_str::<Collisions>("\"push\"").is_err(), "push was removed");
+        let old: CombatOptions =
+            serde_json::from_str(r#"{"collisions": "push", "enemy_ai": "retarget"}"#).unwrap();
+        assert_eq!(
+            old.rules_label().as_deref(),
+            Some("rules=before_smaclite, collisions=push, enemy_ai=retarget")
+        );
+        let e = old.check_simulated().unwrap_err().to_string();
+        assert!(e.contains("not simulated by this build") && e.contains("rules=before_smaclite"), "{e}");
+        let e = build("3m/CBC", &CombatOptions { rules: Rules::Smaclite, ..old })
+            .unwrap()
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("collisions=push"), "push builds no env: {e}");
+        assert!(CombatOptions::default().check_simulated().is_ok());
         assert_eq!(EnemyAi::Auto.on("2m_vs_1z"), EnemyAi::Retarget);
         assert_eq!(EnemyAi::Auto.on("3m"), EnemyAi::AttackMove);
     }

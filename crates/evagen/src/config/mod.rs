@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use toml::Value;
 
 mod layering;
+mod reads;
 mod validate;
 
 use layering::{culprit, leaf_keys, lookup, parse_override_value, set_key, table};
@@ -119,10 +120,6 @@ pub const RESUME_KEYS: [&str; 3] = ["steps", "eval_policy", "keep_checkpoints"];
 /// shapes a trained network.
 pub const EVAL_KEYS: [&str; 6] =
     ["eva.ddim_steps", "eva.belief", "eva.drop_prob", "eva.noise_std", "eva.bandwidth_bits", "eva.msg_bits"];
-
-/// The `[eva]` keys of the message channel, which CMiMC reads too.
-const CHANNEL_KEYS: [&str; 5] =
-    ["eva.msg_dim", "eva.msg_bits", "eva.bandwidth_bits", "eva.drop_prob", "eva.noise_std"];
 
 /// One experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -258,11 +255,13 @@ impl Config {
         Ok(config)
     }
 
-    /// Parses a complete resolved config (a run's `config.toml`) and validates it.
+    /// Parses a complete resolved config (a run's `config.toml`) and validates its values; the
+    /// env is not built, so that a run of an env this build no longer simulates (combat rules
+    /// before SMAClite's) can still be read, compared and reported.
     pub fn from_toml(text: &str, origin: &str) -> Result<Config, Error> {
         let config: Config = toml::from_str(text)
             .map_err(|e| Error::Parse { origin: origin.to_string(), message: e.to_string() })?;
-        config.validate()?;
+        config.validate_values()?;
         Ok(config)
     }
 

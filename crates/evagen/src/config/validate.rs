@@ -1,49 +1,20 @@
-//! Config validation: every range and name, and the keys a run would ignore.
+//! Config validation: every range and name.
 
-use super::{CHANNEL_KEYS, Config, MAX_THREADS};
+use super::{Config, MAX_THREADS};
 use crate::bonus::BonusKind;
 use crate::error::Error;
 use crate::recipe::{ExtensionKind, Recipe};
 
 impl Config {
-    /// Refuses keys changed from `base` that this run never reads — `[eva]` on a run without
-    /// EVA-Gen (CMiMC reads its channel keys), `[mace]` without MACE's bonus, `[cmimc]` and
-    /// `[explaboff]` without those recipes, `[combat]` on an env of another suite — so that no
-    /// setting is ignored without a word.
-    pub(super) fn check_read(&self, base: &Config) -> Result<(), Error> {
-        let recipe = Recipe::by_name(&self.algo)?;
-        let ext = recipe.extension;
-        let cmimc = ext == ExtensionKind::Cmimc;
-        let combat_env = crate::envs::combat::preset_names().contains(&self.env);
-        for change in base.differences(self) {
-            let key = change.split(':').next().unwrap_or_default();
-            let table = key.split('.').next().unwrap_or_default();
-            let reader = match table {
-                "eva" if recipe.eva().is_none() && !(cmimc && CHANNEL_KEYS.contains(&key)) => {
-                    "the eva-gen recipes (cmimc: only the channel keys eva.msg_dim, eva.msg_bits, eva.bandwidth_bits, eva.drop_prob, eva.noise_std)"
-                }
-                "mace" if self.bonus()? != BonusKind::Mace => {
-                    "runs with MACE's bonus (algo mace, or bonus = \"mace\")"
-                }
-                "cmimc" if !cmimc => "the cmimc recipe",
-                "explaboff" if ext != ExtensionKind::ExplabOff => "the explaboff recipe",
-                "combat" if !combat_env => "combat envs",
-                _ => continue,
-            };
-            return Err(Error::InvalidValue {
-                key: key.into(),
-                value: change.rsplit(" → ").next().unwrap_or_default().into(),
-                reason: format!(
-                    "only {reader} read it, and this run is {} on {}: it would be ignored",
-                    self.algo, self.env
-                ),
-            });
-        }
+    /// Checks every range and name and builds the env once; the error names the key.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.validate_values()?;
+        crate::envs::make_env_with(&self.env, &self.env_options())?;
         Ok(())
     }
 
-    /// Checks every range and name; the error names the key.
-    pub fn validate(&self) -> Result<(), Error> {
+    /// [`Config::validate`] without building the env.
+    pub fn validate_values(&self) -> Result<(), Error> {
         fn bad(key: &str, value: impl ToString, reason: &str) -> Error {
             Error::InvalidValue { key: key.into(), value: value.to_string(), reason: reason.into() }
         }
@@ -146,7 +117,6 @@ impl Config {
         }
         crate::device::device(&self.device)?;
         Recipe::by_name(&self.algo)?;
-        crate::envs::make_env_with(&self.env, &self.env_options())?;
         Ok(())
     }
 }

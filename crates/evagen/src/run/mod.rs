@@ -93,7 +93,7 @@ pub struct Summary {
     /// Environment name.
     pub env: String,
     /// The env options that change how it plays, where they differ from the defaults (e.g.
-    /// combat's `collisions=push`); `None` under the defaults.
+    /// combat's `enemy_ai=attack_move`); `None` under the defaults.
     pub env_options: Option<String>,
     /// Algorithm name, with any added bonus ([`Config::label`]).
     pub algo: String,
