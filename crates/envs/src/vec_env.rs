@@ -117,6 +117,16 @@ impl VecEnv {
         }
     }
 
+    /// Restarts every env's episode-seed stream from `seed` and resets every env: afterwards the
+    /// envs play exactly the episodes of a fresh `VecEnv::new(.., seed, ..)`, in the same buffers.
+    pub fn reseed(&mut self, seed: u64) {
+        for (k, lane) in self.lanes.iter_mut().enumerate() {
+            lane.seeds = env_rng(seed, k as u64);
+        }
+        self.finished.clear();
+        self.reset_all();
+    }
+
     /// Per-env sizes of the obs, state and mask buffers.
     fn dims(&self) -> (usize, usize, usize) {
         let s = &self.spec;

@@ -92,3 +92,34 @@ fn vec_env_buffers_match_spec_and_auto_reset() {
         assert!(finished >= 3, "{name}: every env must end an episode within limit + 1 steps");
     }
 }
+
+#[test]
+fn reseed_plays_the_episodes_of_a_fresh_vec_env() {
+    for name in ["pass/TCB", "3m/FULL", "urban/base"] {
+        let build = || (0..2).map(|_| make_env(name).unwrap()).collect::<Vec<_>>();
+        let mut reused = VecEnv::new(build(), 1, 1);
+        let s = reused.spec().clone();
+        let mut rng = env_rng(3, 0);
+        let mut actions = vec![0; 2 * s.n_agents];
+        for _ in 0..7 {
+            random_legal_actions(reused.avail(), s.n_actions, &mut rng, &mut actions);
+            reused.step(&actions);
+        }
+        let obs_ptr = reused.obs().as_ptr();
+        reused.reseed(9);
+        let mut fresh = VecEnv::new(build(), 9, 1);
+        assert_eq!(reused.obs().as_ptr(), obs_ptr, "{name}: reseed keeps the buffers");
+        for _ in 0..(s.episode_limit + 1) {
+            assert_eq!(reused.obs(), fresh.obs(), "{name}");
+            assert_eq!(reused.state(), fresh.state(), "{name}");
+            assert_eq!(reused.avail(), fresh.avail(), "{name}");
+            assert_eq!(
+                (0..2).map(|k| reused.episode_seed(k)).collect::<Vec<_>>(),
+                (0..2).map(|k| fresh.episode_seed(k)).collect::<Vec<_>>()
+            );
+            random_legal_actions(fresh.avail(), s.n_actions, &mut rng, &mut actions);
+            let a = reused.step(&actions).to_vec();
+            assert_eq!(a, fresh.step(&actions), "{name}");
+        }
+    }
+}
