@@ -8,7 +8,8 @@
 //! - [`eva`], [`bonus`], [`cmimc`], [`explaboff`]: EVA-Gen, MACE's bonus and the CMiMC and
 //!   ExplabOff baselines, with [`mi`], their mutual-information estimators;
 //! - [`config`], [`trainer`], [`checkpoint`], [`run`]: the experiment runner; [`sweep`]: grids
-//!   of runs addressed by index (local pools, SLURM arrays).
+//!   of runs addressed by index (local pools, SLURM arrays); [`policy`]: a trained run acting on
+//!   observations from outside (the Python package's `evagen.Policy`).
 //!
 //! The environments live in [`envs`] (the `evagen-envs` crate).
 //!
@@ -33,6 +34,7 @@ pub mod extension;
 pub mod mi;
 pub mod model;
 pub mod nn;
+pub mod policy;
 pub mod ppo;
 pub mod recipe;
 pub mod run;

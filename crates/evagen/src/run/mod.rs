@@ -433,7 +433,7 @@ pub fn watch(
 
 /// The trainer of `dir`'s chosen checkpoint under `opts`' overrides and policy, and the
 /// number of episodes to play.
-fn load_for_eval(dir: &Path, opts: &EvalOptions) -> Result<(Trainer, usize), Error> {
+pub fn load_for_eval(dir: &Path, opts: &EvalOptions) -> Result<(Trainer, usize), Error> {
     let trained = read_run_config(dir)?;
     let mut config = trained.with_overrides(&opts.overrides)?;
     if let Some(changed) = trained.differences_except(&config, &EVAL_KEYS).first() {

@@ -11,10 +11,13 @@ use crate::error::Error;
 use crate::nn::Net;
 use crate::ppo::dist::{greedy, sample};
 
-/// The acting state of `envs` evaluation episodes played side by side: GRU state, actor inputs,
-/// actions, and the fixed noise and action streams every evaluation starts from.
-struct EvalActing {
+/// The acting state of `envs` evaluation episodes played side by side: the actor, GRU state,
+/// actor inputs, actions, and the fixed noise and action streams every evaluation starts from
+/// ([`Trainer::eval_acting`]; [`crate::policy::Policy`] acts through it too).
+pub struct EvalActing {
     envs: usize,
+    actor: Net,
+    hidden: usize,
     h: Vec<f32>,
     inputs: Vec<f32>,
     actions: Vec<usize>,
@@ -22,13 +25,43 @@ struct EvalActing {
     act_rng: EnvRng,
 }
 
+impl EvalActing {
+    /// Number of envs E it acts for.
+    pub fn envs(&self) -> usize {
+        self.envs
+    }
+
+    /// The actions of the last [`Trainer::eval_act`], `[E × N]`.
+    pub fn actions(&self) -> &[usize] {
+        &self.actions
+    }
+
+    /// Zeroes the recurrent state of every env `e` with `starts[e]` (its next observation
+    /// begins an episode); `starts` is `[E]`.
+    pub fn episodes_started(&mut self, starts: &[bool]) {
+        if self.hidden > 0 {
+            reset_hidden(&mut self.h, starts, self.hidden);
+        }
+    }
+}
+
 impl Trainer {
-    fn eval_acting(&self, envs: usize) -> EvalActing {
+    /// The seed of the [`VecEnv`] whose first episodes [`Trainer::evaluate`] plays (env `k`'s
+    /// first episode seed is the first draw of stream `(eval_seed, k)`).
+    pub fn eval_seed(&self) -> u64 {
+        derive_seed(self.config.seed, EVAL_STREAM)
+    }
+
+    /// A fresh acting state for `envs` evaluation episodes, as every evaluation starts from.
+    pub fn eval_acting(&self, envs: usize) -> EvalActing {
         let n = self.spec.n_agents;
-        let eval_seed = derive_seed(self.config.seed, EVAL_STREAM);
+        let eval_seed = self.eval_seed();
+        let hidden = self.rollout.dims.hidden;
         EvalActing {
             envs,
-            h: vec![0.0; n * envs * self.rollout.dims.hidden],
+            actor: self.model.valid().actor,
+            hidden,
+            h: vec![0.0; n * envs * hidden],
             inputs: vec![0.0; envs * n * self.rollout.dims.actor_in],
             actions: vec![0; envs * n],
             noise: EnvRng::seed_from_u64(derive_seed(eval_seed, EXTENSION_STREAM)),
@@ -36,15 +69,22 @@ impl Trainer {
         }
     }
 
-    /// Writes the evaluation actions for the envs' current `obs`, `state` and `avail` into
-    /// `acting.actions`.
-    fn eval_act(&mut self, actor: &Net, acting: &mut EvalActing, obs: &[f32], state: &[f32], avail: &[bool]) {
-        let (n, a, width, hidden) =
-            (self.spec.n_agents, self.spec.n_actions, self.rollout.dims.actor_in, self.rollout.dims.hidden);
+    /// Writes the actions under `policy` for the envs' current `obs` `[E × N × obs_dim]`,
+    /// `state` `[E × state_dim]` and `avail` `[E × N × n_actions]` into `acting.actions`.
+    pub fn eval_act(
+        &mut self,
+        acting: &mut EvalActing,
+        policy: EvalPolicy,
+        obs: &[f32],
+        state: &[f32],
+        avail: &[bool],
+    ) {
+        let (n, a, width) = (self.spec.n_agents, self.spec.n_actions, self.rollout.dims.actor_in);
         self.ext.perceive(obs, state, &mut acting.inputs, None, &mut acting.noise);
         let x = transpose(&acting.inputs, acting.envs, n, width);
-        let (logits, h_next) = self.actor_logits(actor, x, (hidden > 0).then_some(&acting.h[..]));
-        let (policy, actions, act_rng) = (self.config.eval_policy, &mut acting.actions, &mut acting.act_rng);
+        let h = (acting.hidden > 0).then_some(&acting.h[..]);
+        let (logits, h_next) = self.actor_logits(&acting.actor, x, h);
+        let (actions, act_rng) = (&mut acting.actions, &mut acting.act_rng);
         each_policy(&logits, avail, n, a, |k, logp| {
             actions[k] = match policy {
                 EvalPolicy::Greedy => greedy(logp),
@@ -60,22 +100,20 @@ impl Trainer {
     /// `episodes` envs seeded from the run seed (the same episodes, and with `sample` the same
     /// action draws, at every call).
     pub fn evaluate(&mut self, episodes: usize) -> Result<EpisodeSummary, Error> {
-        let model = self.model.valid();
         let envs = (0..episodes).map(|_| (self.factory)()).collect::<Result<Vec<_>, _>>()?;
-        let mut venv = VecEnv::new(envs, derive_seed(self.config.seed, EVAL_STREAM), 1);
+        let mut venv = VecEnv::new(envs, self.eval_seed(), 1);
         let mut acting = self.eval_acting(episodes);
+        let policy = self.config.eval_policy;
         let mut results: Vec<Option<EpisodeMetrics>> = vec![None; episodes];
         let mut done = vec![false; episodes];
         while results.iter().any(Option::is_none) {
-            self.eval_act(&model.actor, &mut acting, venv.obs(), venv.state(), venv.avail());
+            self.eval_act(&mut acting, policy, venv.obs(), venv.state(), venv.avail());
             done.fill(false);
             for f in venv.step(&acting.actions) {
                 results[f.env].get_or_insert(f.metrics);
                 done[f.env] = true;
             }
-            if self.rollout.dims.hidden > 0 {
-                reset_hidden(&mut acting.h, &done, self.rollout.dims.hidden);
-            }
+            acting.episodes_started(&done);
         }
         let results: Vec<EpisodeMetrics> = results.into_iter().flatten().collect();
         Ok(EpisodeSummary::of(&results, self.metric_names).expect("at least one episode"))
@@ -85,7 +123,6 @@ impl Trainer {
     /// [`Trainer::evaluate`]'s episode 0) in a fresh env, calling `frame` after the reset and
     /// after every step — to render it; returns its metrics.
     pub fn watch(&mut self, mut frame: impl FnMut(&dyn MultiAgentEnv)) -> Result<EpisodeMetrics, Error> {
-        let model = self.model.valid();
         let mut env = (self.factory)()?;
         let s = self.spec.clone();
         let (mut obs, mut state, mut avail) = (
@@ -93,12 +130,12 @@ impl Trainer {
             vec![0.0; s.state_dim],
             vec![false; s.n_agents * s.n_actions],
         );
-        let seed = env_rng(derive_seed(self.config.seed, EVAL_STREAM), 0).next_u64();
+        let seed = env_rng(self.eval_seed(), 0).next_u64();
         env.reset(seed, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
         frame(env.as_ref());
         let mut acting = self.eval_acting(1);
         loop {
-            self.eval_act(&model.actor, &mut acting, &obs, &state, &avail);
+            self.eval_act(&mut acting, self.config.eval_policy, &obs, &state, &avail);
             let out =
                 env.step(&acting.actions, Views { obs: &mut obs, state: &mut state, avail: &mut avail });
             frame(env.as_ref());

@@ -39,6 +39,7 @@ use crate::ppo::fused::FusedLearner;
 use crate::ppo::{Dims, Rollout, ValueNorm};
 use crate::recipe::{ExtensionKind, Recipe};
 
+pub use evaluate::EvalActing;
 pub use stats::{EpisodeSummary, IterStats, LossStats, Timing};
 
 /// Builds one environment of a run.
