@@ -94,6 +94,41 @@ fn vec_env_buffers_match_spec_and_auto_reset() {
 }
 
 #[test]
+fn an_episode_is_a_function_of_its_seed_alone() {
+    for name in registry::names() {
+        let (mut fresh, mut used) = (make_env(&name).unwrap(), make_env(&name).unwrap());
+        let s = fresh.spec().clone();
+        let buffers = || {
+            (vec![0.0; s.n_agents * s.obs_dim], vec![0.0; s.state_dim], vec![false; s.n_agents * s.n_actions])
+        };
+        let ((mut o1, mut s1, mut a1), (mut o2, mut s2, mut a2)) = (buffers(), buffers());
+        let mut rng = env_rng(4, 0);
+        let mut actions = vec![0; s.n_agents];
+        used.reset(99, evagen_envs::Views { obs: &mut o2, state: &mut s2, avail: &mut a2 });
+        for _ in 0..5 {
+            random_legal_actions(&a2, s.n_actions, &mut rng, &mut actions);
+            used.step(&actions, evagen_envs::Views { obs: &mut o2, state: &mut s2, avail: &mut a2 });
+        }
+        fresh.reset(7, evagen_envs::Views { obs: &mut o1, state: &mut s1, avail: &mut a1 });
+        used.reset(7, evagen_envs::Views { obs: &mut o2, state: &mut s2, avail: &mut a2 });
+        for t in 0..20 {
+            assert!(
+                o1 == o2 && s1 == s2 && a1 == a2,
+                "{name} step {t}: the earlier episode leaks into this one"
+            );
+            random_legal_actions(&a1, s.n_actions, &mut rng, &mut actions);
+            let r1 =
+                fresh.step(&actions, evagen_envs::Views { obs: &mut o1, state: &mut s1, avail: &mut a1 });
+            let r2 = used.step(&actions, evagen_envs::Views { obs: &mut o2, state: &mut s2, avail: &mut a2 });
+            assert_eq!(r1, r2, "{name} step {t}");
+            if r1.done() {
+                break;
+            }
+        }
+    }
+}
+
+#[test]
 fn reseed_plays_the_episodes_of_a_fresh_vec_env() {
     for name in ["pass/TCB", "3m/FULL", "urban/base"] {
         let build = || (0..2).map(|_| make_env(name).unwrap()).collect::<Vec<_>>();

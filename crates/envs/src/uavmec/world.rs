@@ -265,6 +265,9 @@ impl World {
         self.slot = 0;
         self.tally = Tally::default();
         self.ls_failures.fill(0);
+        // The first observation reads these distances: without this they were the last
+        // episode's, so an episode depended on what the env played before it.
+        self.measure();
     }
 
     /// Horizontal distance from UAV `u` to user `n`, metres, as of the last slot (or reset).
