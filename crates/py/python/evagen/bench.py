@@ -99,22 +99,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=20_000, help="vectorised steps per repeat (default: %(default)s)")
     p.add_argument("--repeat", type=int, default=3, help="timed repeats (default: %(default)s)")
     p.add_argument("--parallel", default="pass/TCB", help="ParallelEnv env (default: %(default)s)")
-    p.add_argument("--parallel-steps", type=int, default=200_000, help="ParallelEnv steps per repeat")
+    p.add_argument("--parallel-steps", type=int, default=200_000, help="ParallelEnv steps per repeat (0: skip)")
     p.add_argument("--evagen", help="the evagen CLI binary (default: $EVAGEN_BIN, target/release/evagen, PATH)")
     args = p.parse_args(argv)
     cli = find_cli(args.evagen)
     if cli is None:
         print("no evagen binary: build it (cargo build --release -p evagen-cli) or pass --evagen", file=sys.stderr)
         return 2
-    print(f"| env | agents | E | `evagen bench env` agent-steps/s | Python `VecEnv` agent-steps/s | Python / native |")
+    print("| env | agents | E | `evagen bench env` agent-steps/s | Python `VecEnv` agent-steps/s | Python / native |")
     print("|---|---|---|---|---|---|")
     for name in args.names:
         rust = native(cli, name, args.envs, args.steps, args.repeat)
         python = vec_env(name, args.envs, args.steps, args.repeat)
         n = evagen.spec(name)["n_agents"]
         print(f"| {name} | {n} | {args.envs} | {rust / 1e6:.3f} M | {python / 1e6:.3f} M | {python / rust:.0%} |", flush=True)
-    rate = parallel_env(args.parallel, args.parallel_steps, args.repeat)
-    print(f"\n`ParallelEnv` on {args.parallel}: {rate / 1e3:.1f} k env-steps/s (median of {args.repeat})")
+    if args.parallel_steps > 0:
+        rate = parallel_env(args.parallel, args.parallel_steps, args.repeat)
+        print(f"\n`ParallelEnv` on {args.parallel}: {rate / 1e3:.1f} k env-steps/s (median of {args.repeat})")
     return 0
 
 
