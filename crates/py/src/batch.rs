@@ -6,7 +6,7 @@
 use std::sync::Mutex;
 
 use evagen_envs::env::random_legal_actions;
-use evagen_envs::{EnvSpec, FinishedEpisode, env_rng};
+use evagen_envs::{EnvRng, EnvSpec, FinishedEpisode, env_rng};
 use numpy::ndarray::{ArrayViewD, IxDyn};
 use numpy::{Element, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -73,6 +73,8 @@ struct Batch {
     seeds: Vec<u64>,
     /// The episodes the last step ended (reused).
     finished: Vec<FinishedEpisode>,
+    /// The stream of [`VecEnv::sample_actions`]: (seed, 2⁶⁴ − 1), as `evagen bench env`'s.
+    sampler: EnvRng,
     /// Whether anything happened since construction (the first `reset()` without a seed
     /// then keeps the episodes construction started).
     started: bool,
@@ -128,7 +130,10 @@ impl Batch {
 
     fn reset(&mut self, seed: Option<u64>) -> Result<(), Fail> {
         match seed {
-            Some(seed) => self.envs.reseed(seed),
+            Some(seed) => {
+                self.envs.reseed(seed);
+                self.sampler = env_rng(seed, u64::MAX);
+            }
             None if self.started => self.envs.reset_all(),
             None => {}
         }
@@ -215,6 +220,7 @@ impl VecEnv {
                 episodes: Episodes::new(num_envs, metric_names.len()),
                 seeds: vec![0; num_envs],
                 finished: Vec::with_capacity(num_envs),
+                sampler: env_rng(seed, u64::MAX),
                 started: false,
                 illegal: 0,
                 addresses: [0; 8],
@@ -297,6 +303,17 @@ impl VecEnv {
     #[pyo3(signature = (seed=None))]
     fn reset(&self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
         self.with_batch(py, move |b| b.reset(seed))
+    }
+
+    /// Uniformly random legal actions for the current masks, `int64 [E, N]`, drawn by
+    /// `random_legal_actions` (the sampler of `evagen bench env`) from stream (seed, 2⁶⁴ − 1).
+    fn sample_actions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let a = self.spec.n_actions;
+        let actions = self.with_batch(py, |b| {
+            random_legal_actions(b.envs.avail(), a, &mut b.sampler, &mut b.actions);
+            Ok(b.actions.iter().map(|&x| x as i64).collect::<Vec<i64>>())
+        })?;
+        Ok(numpy::PyArray1::from_vec(py, actions).reshape([self.num_envs, self.spec.n_agents])?.into_any())
     }
 
     /// The spec and metric names as a dict.

@@ -9,6 +9,7 @@
 
 use std::sync::Mutex;
 
+use evagen_envs::env::random_legal_actions;
 use evagen_envs::{EnvRng, EnvSpec, EpisodeMetrics, MultiAgentEnv, StepOutcome, Views, env_rng};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -41,6 +42,9 @@ struct Single {
     draws: u64,
     stream: EnvRng,
     episode_seed: u64,
+    /// The stream of [`Env::sample_actions`]: stream 1 of the episode seed, as the random
+    /// policy of `evagen baseline` and `render` plays it (`rollout::play_episode`).
+    sampler: EnvRng,
     /// The legal actions this episode has taken, `[steps × N]`.
     history: Vec<u32>,
     phase: Phase,
@@ -65,6 +69,7 @@ impl Single {
         };
         let seed = self.episode_seed;
         self.env.reset(seed, Views { obs: &mut self.obs, state: &mut self.state, avail: &mut self.avail });
+        self.sampler = env_rng(seed, 1);
         self.history.clear();
         self.phase = Phase::Running;
     }
@@ -199,6 +204,7 @@ impl Env {
                 base: 0,
                 draws: 0,
                 stream: env_rng(0, 0),
+                sampler: env_rng(0, 1),
                 episode_seed: 0,
                 history: Vec::new(),
                 phase: Phase::Fresh,
@@ -240,6 +246,17 @@ impl Env {
             let metrics =
                 out.metrics.map(|m| metrics_dict(py, &m, self.metric_names)).transpose().map_err(py_fail)?;
             Ok((obs, mask, out.reward, out.terminated, out.truncated, metrics))
+        })
+    }
+
+    /// Uniformly random legal actions for the current masks, one per agent, drawn by
+    /// `random_legal_actions` from stream 1 of the episode seed (so that after `reset(seed)`
+    /// they play `evagen baseline`'s random episode of that seed).
+    fn sample_actions(&self) -> PyResult<Vec<i64>> {
+        self.with_env(|s| {
+            let n_actions = s.env.spec().n_actions;
+            random_legal_actions(&s.avail, n_actions, &mut s.sampler, &mut s.actions);
+            Ok(s.actions.iter().map(|&a| a as i64).collect())
         })
     }
 

@@ -138,3 +138,25 @@ def test_parallel_env_reset_without_a_seed_follows_the_last_seed():
     fresh.reset(seed=0)
     fresh.reset()
     assert fresh.episode_seed == unseeded, "an env never seeded follows seed 0's stream"
+
+
+def test_sampled_actions_are_legal_and_seeded():
+    venv = evagen.VecEnv("3m/FULL", 4, seed=2)
+    again = evagen.VecEnv("3m/FULL", 4, seed=2)
+    for _ in range(80):
+        actions = venv.sample_actions()
+        assert same_bits(actions, again.sample_actions()) and actions.shape == (4, 3)
+        assert np.take_along_axis(venv.action_mask, actions[..., None], -1).all()
+        venv.step(actions)
+        again.step(actions)
+    assert venv.illegal_actions == 0
+    env, twin = evagen.ParallelEnv("2m_vs_1z/CBC"), evagen.ParallelEnv("2m_vs_1z/CBC")
+    _, infos = env.reset(seed=3)
+    twin.reset(seed=3)
+    while env.agents:
+        actions = env.sample_actions()
+        assert actions == twin.sample_actions()
+        assert all(infos[a]["action_mask"][u] == 1 for a, u in actions.items())
+        _, _, _, _, infos = env.step(actions)
+        twin.step(actions)
+    assert env.illegal_actions == 0

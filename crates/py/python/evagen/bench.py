@@ -3,10 +3,12 @@ figure of ``evagen bench env`` on the same envs, in the same sitting.
 
 For each env: ``evagen bench env NAME --envs E --steps S --repeat R --json`` (the CLI binary,
 Rust stepping and Rust's random legal actions), then the same from Python: a ``VecEnv`` of E
-envs, each step's random legal actions drawn with numpy from its masks (argmax of uniform noise
-over the legal actions, included in the time). Then ``ParallelEnv`` env-steps/s on one env (one
-dict of actions per step, drawn the same way from the ``infos`` masks). Medians over R repeats
-after a warm-up of a tenth of the steps; Markdown on stdout.
+envs whose random legal actions are drawn each step (a) with numpy from its masks (argmax of
+uniform noise over the legal actions) and (b) by ``VecEnv.sample_actions()`` (the Rust sampler
+of ``evagen bench env``), the drawing included in the time. Then ``ParallelEnv`` env-steps/s on
+one env, its actions drawn the same two ways (numpy from the ``infos`` masks; its
+``sample_actions()``). Medians over R repeats after a warm-up of a tenth of the steps; Markdown
+on stdout.
 """
 
 from __future__ import annotations
@@ -52,8 +54,9 @@ def random_legal(rng: np.random.Generator, mask: np.ndarray) -> np.ndarray:
     return np.argmax(rng.random(mask.shape, dtype=np.float32) * mask, axis=-1)
 
 
-def vec_env(name: str, envs: int, steps: int, repeat: int) -> float:
-    """Median agent-steps/s of a Python `VecEnv` under random legal actions."""
+def vec_env(name: str, envs: int, steps: int, repeat: int, native_sampler: bool) -> float:
+    """Median agent-steps/s of a Python `VecEnv` under random legal actions drawn with numpy or
+    by its `sample_actions()`."""
     venv = evagen.VecEnv(name, envs, seed=0)
     venv.reset()
     rng = np.random.default_rng(0)
@@ -61,8 +64,12 @@ def vec_env(name: str, envs: int, steps: int, repeat: int) -> float:
 
     def run(n: int) -> float:
         start = time.perf_counter()
-        for _ in range(n):
-            venv.step(random_legal(rng, mask))
+        if native_sampler:
+            for _ in range(n):
+                venv.step(venv.sample_actions())
+        else:
+            for _ in range(n):
+                venv.step(random_legal(rng, mask))
         return time.perf_counter() - start
 
     run(max(steps // 10, 1))
@@ -70,8 +77,9 @@ def vec_env(name: str, envs: int, steps: int, repeat: int) -> float:
     return rates[len(rates) // 2]
 
 
-def parallel_env(name: str, steps: int, repeat: int) -> float:
-    """Median env-steps/s of a `ParallelEnv` under random legal actions, resets included."""
+def parallel_env(name: str, steps: int, repeat: int, native_sampler: bool) -> float:
+    """Median env-steps/s of a `ParallelEnv` under random legal actions (numpy from the infos
+    masks, or its `sample_actions()`), resets included."""
     env = evagen.ParallelEnv(name)
     agents = env.possible_agents
     rng = np.random.default_rng(0)
@@ -80,9 +88,12 @@ def parallel_env(name: str, steps: int, repeat: int) -> float:
         _, infos = env.reset(seed=0)
         start = time.perf_counter()
         for _ in range(n):
-            mask = np.stack([infos[a]["action_mask"] for a in agents])
-            chosen = random_legal(rng, mask)
-            _, _, _, _, infos = env.step({a: chosen[i] for i, a in enumerate(agents)})
+            if native_sampler:
+                actions = env.sample_actions()
+            else:
+                chosen = random_legal(rng, np.stack([infos[a]["action_mask"] for a in agents]))
+                actions = {a: chosen[i] for i, a in enumerate(agents)}
+            _, _, _, _, infos = env.step(actions)
             if not env.agents:
                 _, infos = env.reset()
         return time.perf_counter() - start
@@ -106,16 +117,26 @@ def main(argv: list[str] | None = None) -> int:
     if cli is None:
         print("no evagen binary: build it (cargo build --release -p evagen-cli) or pass --evagen", file=sys.stderr)
         return 2
-    print("| env | agents | E | `evagen bench env` agent-steps/s | Python `VecEnv` agent-steps/s | Python / native |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| env | agents | E | `evagen bench env` agent-steps/s | `VecEnv`, numpy sampling | / native "
+        "| `VecEnv`, `sample_actions()` | / native |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for name in args.names:
         rust = native(cli, name, args.envs, args.steps, args.repeat)
-        python = vec_env(name, args.envs, args.steps, args.repeat)
+        numpy_drawn = vec_env(name, args.envs, args.steps, args.repeat, native_sampler=False)
+        rust_drawn = vec_env(name, args.envs, args.steps, args.repeat, native_sampler=True)
         n = evagen.spec(name)["n_agents"]
-        print(f"| {name} | {n} | {args.envs} | {rust / 1e6:.3f} M | {python / 1e6:.3f} M | {python / rust:.0%} |", flush=True)
+        cells = [f"{rust / 1e6:.3f} M", f"{numpy_drawn / 1e6:.3f} M", f"{numpy_drawn / rust:.0%}"]
+        cells += [f"{rust_drawn / 1e6:.3f} M", f"{rust_drawn / rust:.0%}"]
+        print(f"| {name} | {n} | {args.envs} | " + " | ".join(cells) + " |", flush=True)
     if args.parallel_steps > 0:
-        rate = parallel_env(args.parallel, args.parallel_steps, args.repeat)
-        print(f"\n`ParallelEnv` on {args.parallel}: {rate / 1e3:.1f} k env-steps/s (median of {args.repeat})")
+        numpy_drawn = parallel_env(args.parallel, args.parallel_steps, args.repeat, native_sampler=False)
+        rust_drawn = parallel_env(args.parallel, args.parallel_steps, args.repeat, native_sampler=True)
+        print(
+            f"\n`ParallelEnv` on {args.parallel}, env-steps/s (median of {args.repeat}): "
+            f"{numpy_drawn / 1e3:.1f} k with numpy sampling, {rust_drawn / 1e3:.1f} k with `sample_actions()`"
+        )
     return 0
 
 

@@ -112,6 +112,12 @@ class ParallelEnv(pettingzoo.ParallelEnv):
     def state(self) -> np.ndarray:
         return self._native.state()
 
+    def sample_actions(self) -> dict[str, int]:
+        """Uniformly random legal actions for the current masks, drawn in Rust from stream 1 of
+        the episode seed: after ``reset(seed=s)`` they play the random-policy episode of seed
+        ``s`` of ``evagen baseline`` (an unpickled env restarts this stream)."""
+        return dict(zip(self.possible_agents, self._native.sample_actions()))
+
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             gymnasium.logger.warn("render() without a render_mode: construct the env with render_mode='rgb_array'")

@@ -114,6 +114,11 @@ class VecEnv:
         v, out = self._views, self._out
         return out(v["obs"]), out(v["reward"]), out(v["terminated"]), out(v["truncated"]), self._infos()
 
+    def sample_actions(self) -> np.ndarray:
+        """Uniformly random legal actions for the current masks, ``int64 [E, N]``, drawn in Rust
+        (the sampler of ``evagen bench env``, from a stream of the seed)."""
+        return self._native.sample_actions()
+
     @property
     def obs(self) -> np.ndarray:
         """Observations to act on, ``float32 [E, N, obs_dim]``."""
