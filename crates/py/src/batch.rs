@@ -14,7 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::actions::legal_actions;
-use crate::{Fail, build_envs, guarded, poisoned, spec_dict};
+use crate::{Fail, build_envs, detached, guarded, spec_dict};
 
 /// Most stepping threads a `VecEnv` may ask for.
 const MAX_THREADS: usize = 256;
@@ -154,20 +154,13 @@ pub struct VecEnv {
 }
 
 impl VecEnv {
-    /// Runs `f` on the batch with the GIL released (the lock is only ever taken without the
-    /// GIL, so a thread waiting for it never blocks one that waits for the GIL).
+    /// Runs `f` on the batch with the GIL released ([`detached`]).
     fn with_batch<R: Send>(
         &self,
         py: Python<'_>,
         f: impl FnOnce(&mut Batch) -> Result<R, Fail> + Send,
     ) -> PyResult<R> {
-        py.detach(|| {
-            guarded(|| {
-                let mut batch = self.inner.lock().map_err(poisoned)?;
-                f(&mut batch)
-            })
-        })
-        .map_err(Fail::into_py)
+        detached(py, &self.inner, f)
     }
 }
 

@@ -15,6 +15,7 @@ mod policy;
 mod single;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Mutex;
 
 use evagen_envs::{EnvError, EnvSpec, MultiAgentEnv, registry};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
@@ -60,6 +61,22 @@ fn guarded<R>(f: impl FnOnce() -> Result<R, Fail>) -> Result<R, Fail> {
             .unwrap_or_default();
         Err(Fail::Runtime(format!("internal error in evagen (please report it): {what}")))
     })
+}
+
+/// Runs `f` on what `lock` guards with the GIL released. Such locks are only ever taken
+/// without the GIL, so a thread waiting for one never blocks a thread that waits for the GIL.
+fn detached<T: Send, R: Send>(
+    py: Python<'_>,
+    lock: &Mutex<T>,
+    f: impl FnOnce(&mut T) -> Result<R, Fail> + Send,
+) -> PyResult<R> {
+    py.detach(|| {
+        guarded(|| {
+            let mut value = lock.lock().map_err(poisoned)?;
+            f(&mut value)
+        })
+    })
+    .map_err(Fail::into_py)
 }
 
 /// The error of a lock that an earlier internal error poisoned.

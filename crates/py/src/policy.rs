@@ -11,7 +11,7 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray3, PyUnty
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::{Fail, guarded, poisoned, spec_dict};
+use crate::{Fail, detached, guarded, spec_dict};
 
 impl From<Error> for Fail {
     fn from(e: Error) -> Fail {
@@ -36,19 +36,13 @@ pub struct Policy {
 }
 
 impl Policy {
-    /// Runs `f` on the policy with the GIL released (the lock is only taken without it).
+    /// Runs `f` on the policy with the GIL released ([`detached`]).
     fn with_policy<R: Send>(
         &self,
         py: Python<'_>,
         f: impl FnOnce(&mut evagen::policy::Policy) -> Result<R, Fail> + Send,
     ) -> PyResult<R> {
-        py.detach(|| {
-            guarded(|| {
-                let mut policy = self.inner.lock().map_err(poisoned)?;
-                f(&mut policy)
-            })
-        })
-        .map_err(Fail::into_py)
+        detached(py, &self.inner, f)
     }
 }
 

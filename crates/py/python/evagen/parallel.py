@@ -145,31 +145,31 @@ class ParallelEnv(pettingzoo.ParallelEnv):
         self._native.restore(snapshot)
 
     # SMAC's interface (EPyMARL's MultiAgentEnv), on the running episode.
-    def get_obs(self) -> list[np.ndarray]:
-        """Every agent's observation, ``float32 [obs_dim]`` each."""
-        return list(self._native.observe()[0])
-
-    def get_obs_agent(self, agent_id: int) -> np.ndarray:
-        return self._native.observe()[0][agent_id]
-
     def get_obs_size(self) -> int:
         return self._obs_dim
 
-    def get_state(self) -> np.ndarray:
-        return self.state()
-
     def get_state_size(self) -> int:
         return self._state_dim
+
+    def get_total_actions(self) -> int:
+        return self._n_actions
+
+    def get_obs(self) -> list[np.ndarray]:
+        """Every agent's observation, ``float32 [obs_dim]`` each."""
+        return list(self._native.observe()[0])
 
     def get_avail_actions(self) -> list[np.ndarray]:
         """Every agent's mask, ``int8 [n_actions]`` each."""
         return list(self._native.observe()[1])
 
-    def get_avail_agent_actions(self, agent_id: int) -> np.ndarray:
-        return self._native.observe()[1][agent_id]
+    def get_obs_agent(self, agent_id: int) -> np.ndarray:
+        return self.get_obs()[agent_id]
 
-    def get_total_actions(self) -> int:
-        return self._n_actions
+    def get_avail_agent_actions(self, agent_id: int) -> np.ndarray:
+        return self.get_avail_actions()[agent_id]
+
+    def get_state(self) -> np.ndarray:
+        return self.state()
 
     def get_env_info(self) -> dict[str, int]:
         return {

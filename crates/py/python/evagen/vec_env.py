@@ -10,6 +10,11 @@ from . import _native
 from ._common import check_seed, options_json
 
 
+def _view(key: str, doc: str) -> property:
+    """A property returning the buffer ``key`` (a view, or a copy with ``copy=True``)."""
+    return property(lambda self: self._out(self._views[key]), doc=doc)
+
+
 class VecEnv:
     """``num_envs`` environments ``name`` stepped together in Rust with the GIL released.
 
@@ -119,25 +124,10 @@ class VecEnv:
         (the sampler of ``evagen bench env``, from a stream of the seed)."""
         return self._native.sample_actions()
 
-    @property
-    def obs(self) -> np.ndarray:
-        """Observations to act on, ``float32 [E, N, obs_dim]``."""
-        return self._out(self._views["obs"])
-
-    @property
-    def state(self) -> np.ndarray:
-        """Global states, ``float32 [E, state_dim]``."""
-        return self._out(self._views["state"])
-
-    @property
-    def action_mask(self) -> np.ndarray:
-        """Legal actions, ``bool [E, N, n_actions]``."""
-        return self._out(self._views["action_mask"])
-
-    @property
-    def episode_seeds(self) -> np.ndarray:
-        """Seeds of the running episodes, ``uint64 [E]``."""
-        return self._out(self._views["episode_seeds"])
+    obs = _view("obs", "Observations to act on, ``float32 [E, N, obs_dim]``.")
+    state = _view("state", "Global states, ``float32 [E, state_dim]``.")
+    action_mask = _view("action_mask", "Legal actions, ``bool [E, N, n_actions]``.")
+    episode_seeds = _view("episode_seeds", "Seeds of the running episodes, ``uint64 [E]``.")
 
     @property
     def illegal_actions(self) -> int:
