@@ -77,7 +77,8 @@ pub fn run_env(args: &BenchEnvArgs) -> anyhow::Result<()> {
         );
         println!("|---|---|---|---|---|---|---|");
     }
-    let progress = Progress::new(args.names.len() * (args.repeat + 1));
+    let per_env = (args.steps / 10 + args.repeat * args.steps) as u64;
+    let progress = Progress::new(args.names.len() as u64 * per_env);
     for (k, name) in args.names.iter().enumerate() {
         progress.start(name, k, args.names.len());
         let r = bench_one(name, args, &progress)?;
@@ -114,34 +115,51 @@ pub fn run_env(args: &BenchEnvArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Progress over the envs' warm-ups and timed repeats: a bar on a terminal, else one line per
-/// env on stderr (stdout keeps only the results).
+/// Progress over the envs' warm-ups and timed repeats, counted in vectorised steps: a bar on a
+/// terminal, else a line per env and, within an env, a line at most every [`LINE_EVERY`] on
+/// stderr (stdout keeps only the results).
 struct Progress {
     bar: indicatif::ProgressBar,
     terminal: bool,
+    last_line: std::cell::Cell<Instant>,
 }
 
+/// Interval of the plain progress lines within one env.
+const LINE_EVERY: std::time::Duration = std::time::Duration::from_secs(20);
+
+/// How many times a warm-up or repeat reports its progress.
+const TICKS: usize = 50;
+
 impl Progress {
-    fn new(units: usize) -> Progress {
+    fn new(steps: u64) -> Progress {
         use std::io::IsTerminal;
         let terminal = std::io::stderr().is_terminal();
-        let bar = if terminal {
-            indicatif::ProgressBar::new(units as u64)
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
+        let bar =
+            if terminal { indicatif::ProgressBar::new(steps) } else { indicatif::ProgressBar::hidden() };
         bar.set_style(
-            indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} repeats {msg}")
-                .expect("valid template")
-                .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {percent}% of the steps, ETA {eta} {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
         );
-        Progress { bar, terminal }
+        Progress { bar, terminal, last_line: std::cell::Cell::new(Instant::now()) }
     }
 
     fn start(&self, name: &str, k: usize, of: usize) {
         self.bar.set_message(name.to_string());
         if !self.terminal {
             eprintln!("bench env: {name} ({}/{of})", k + 1);
+            self.last_line.set(Instant::now());
+        }
+    }
+
+    /// `steps` more vectorised steps of `name` done, `done` of `total` in its current `phase`.
+    fn advance(&self, steps: u64, name: &str, phase: &str, done: usize, total: usize) {
+        self.bar.inc(steps);
+        if !self.terminal && self.last_line.get().elapsed() >= LINE_EVERY {
+            self.last_line.set(Instant::now());
+            eprintln!("bench env: {name}: {phase}, {}% of its steps", 100 * done / total.max(1));
         }
     }
 }
@@ -159,23 +177,23 @@ fn bench_one(name: &str, args: &BenchEnvArgs, progress: &Progress) -> anyhow::Re
     let spec = venv.spec().clone();
     let mut rng = env_rng(args.seed, u64::MAX);
     let mut actions = vec![0; args.envs * spec.n_agents];
-    let mut run = |venv: &mut VecEnv, steps: usize| {
-        let start = Instant::now();
-        for _ in 0..steps {
+    let mut run = |venv: &mut VecEnv, steps: usize, phase: &str| {
+        let tick = (steps / TICKS).max(1);
+        let (start, mut reported) = (Instant::now(), 0);
+        for t in 1..=steps {
             random_legal_actions(venv.avail(), spec.n_actions, &mut rng, &mut actions);
             venv.step(&actions);
+            if t % tick == 0 || t == steps {
+                progress.advance((t - reported) as u64, name, phase, t, steps);
+                reported = t;
+            }
         }
         start.elapsed().as_secs_f64()
     };
-    run(&mut venv, args.steps / 10);
-    progress.bar.inc(1);
+    run(&mut venv, args.steps / 10, "warm-up");
     let agent_steps = (args.steps * args.envs * spec.n_agents) as f64;
     let mut rates: Vec<f64> = (0..args.repeat)
-        .map(|_| {
-            let rate = agent_steps / run(&mut venv, args.steps);
-            progress.bar.inc(1);
-            rate
-        })
+        .map(|r| agent_steps / run(&mut venv, args.steps, &format!("repeat {} of {}", r + 1, args.repeat)))
         .collect();
     rates.sort_by(f64::total_cmp);
     let median = rates[rates.len() / 2];

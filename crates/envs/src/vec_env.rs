@@ -13,10 +13,13 @@ struct Lane {
 }
 
 impl Lane {
-    fn reset(&mut self, views: Views<'_>, keys: &mut [CountKey]) {
+    /// Starts the env's next episode; with `keys`, writes its agents' count keys too.
+    fn reset(&mut self, views: Views<'_>, keys: Option<&mut [CountKey]>) {
         self.episode_seed = self.seeds.next_u64();
         self.env.reset(self.episode_seed, views);
-        self.env.count_keys(keys);
+        if let Some(keys) = keys {
+            self.env.count_keys(keys);
+        }
     }
 }
 
@@ -60,6 +63,8 @@ pub struct VecEnv {
     finished: Vec<FinishedEpisode>,
     pool: Option<rayon::ThreadPool>,
     has_count_keys: bool,
+    /// Whether count keys are computed (see [`VecEnv::counting`]).
+    counting: bool,
 }
 
 impl VecEnv {
@@ -97,7 +102,8 @@ impl VecEnv {
         let pool = (threads > 1)
             .then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("rayon pool"));
         let finished = Vec::with_capacity(e);
-        let mut venv = VecEnv { spec, metric_names, lanes, buf, finished, pool, has_count_keys };
+        let mut venv =
+            VecEnv { spec, metric_names, lanes, buf, finished, pool, has_count_keys, counting: false };
         venv.reset_all();
         venv
     }
@@ -113,8 +119,23 @@ impl VecEnv {
                 state: &mut b.state[k * sd..(k + 1) * sd],
                 avail: &mut b.avail[k * ad..(k + 1) * ad],
             };
-            lane.reset(views, &mut b.keys[k * n..(k + 1) * n]);
+            lane.reset(views, self.counting.then(|| &mut b.keys[k * n..(k + 1) * n]));
         }
+    }
+
+    /// This vector env computing every agent's [`CountKey`] after every step and reset (for a
+    /// count-based bonus such as MACE's), from the current observations on; off by default,
+    /// as the keys cost a pass over each env per step that nothing else reads. Envs without
+    /// count keys ignore it.
+    pub fn counting(mut self) -> Self {
+        self.counting = self.has_count_keys;
+        let n = self.spec.n_agents;
+        if self.counting {
+            for (k, lane) in self.lanes.iter_mut().enumerate() {
+                lane.env.count_keys(&mut self.buf.keys[k * n..(k + 1) * n]);
+            }
+        }
+        self
     }
 
     /// Restarts every env's episode-seed stream from `seed` and resets every env: afterwards the
@@ -140,6 +161,7 @@ impl VecEnv {
         let n = self.spec.n_agents;
         assert_eq!(actions.len(), self.lanes.len() * n, "actions must be [E × N]");
         let (od, sd, ad) = self.dims();
+        let counting = self.counting;
         let b = &mut self.buf;
         match &self.pool {
             None => step_block(
@@ -158,6 +180,7 @@ impl VecEnv {
                     keys: &mut b.keys,
                     final_keys: &mut b.final_keys,
                 },
+                counting,
             ),
             Some(pool) => {
                 use rayon::prelude::*;
@@ -199,7 +222,7 @@ impl VecEnv {
                                     keys: k,
                                     final_keys: fk,
                                 };
-                                step_block(lanes, acts, out);
+                                step_block(lanes, acts, out, counting);
                             },
                         );
                 });
@@ -262,14 +285,15 @@ impl VecEnv {
     pub fn final_state(&self) -> &[f32] {
         &self.buf.final_state
     }
-    /// Each agent's [`CountKey`] for the observations to act on, `[E × N]`, if the env has them.
+    /// Each agent's [`CountKey`] for the observations to act on, `[E × N]`, if the env has them
+    /// and they are computed ([`VecEnv::counting`]).
     pub fn count_keys(&self) -> Option<&[CountKey]> {
-        self.has_count_keys.then_some(&self.buf.keys[..])
+        self.counting.then_some(&self.buf.keys[..])
     }
     /// The [`CountKey`]s of the final observations of episodes that ended on the last step
-    /// (valid where done), `[E × N]`, if the env has them.
+    /// (valid where done), `[E × N]`, if the env has them and they are computed.
     pub fn final_count_keys(&self) -> Option<&[CountKey]> {
-        self.has_count_keys.then_some(&self.buf.final_keys[..])
+        self.counting.then_some(&self.buf.final_keys[..])
     }
     /// Seed of the episode now running in env `k`.
     pub fn episode_seed(&self, k: usize) -> u64 {
@@ -293,7 +317,7 @@ struct BlockBuffers<'a> {
 }
 
 /// Steps a block of envs serially; a finished env keeps its final views and is reset.
-fn step_block(lanes: &mut [Lane], actions: &[usize], out: BlockBuffers<'_>) {
+fn step_block(lanes: &mut [Lane], actions: &[usize], out: BlockBuffers<'_>, counting: bool) {
     let n = actions.len() / lanes.len();
     let od = out.obs.len() / lanes.len();
     let sd = out.state.len() / lanes.len();
@@ -303,7 +327,9 @@ fn step_block(lanes: &mut [Lane], actions: &[usize], out: BlockBuffers<'_>) {
         let avail = &mut out.avail[k * ad..(k + 1) * ad];
         let r = lane.env.step(&actions[k * n..(k + 1) * n], Views { obs, state, avail });
         let keys = &mut out.keys[k * n..(k + 1) * n];
-        lane.env.count_keys(keys);
+        if counting {
+            lane.env.count_keys(keys);
+        }
         out.reward[k] = r.reward;
         out.terminated[k] = r.terminated;
         out.truncated[k] = r.truncated;
@@ -313,8 +339,10 @@ fn step_block(lanes: &mut [Lane], actions: &[usize], out: BlockBuffers<'_>) {
             out.final_state[k * sd..(k + 1) * sd].copy_from_slice(state);
             let metrics = r.metrics.expect("an env must report metrics on the step that ends an episode");
             out.ended[k] = Some((lane.episode_seed, metrics));
-            out.final_keys[k * n..(k + 1) * n].copy_from_slice(keys);
-            lane.reset(Views { obs, state, avail }, keys);
+            if counting {
+                out.final_keys[k * n..(k + 1) * n].copy_from_slice(keys);
+            }
+            lane.reset(Views { obs, state, avail }, counting.then_some(keys));
         }
     }
 }

@@ -2,7 +2,8 @@
 
 use evagen_envs::env::random_legal_actions;
 use evagen_envs::gridworld::{DoorRegime, GRID, GridConfig, GridWorld, Layout, Task, idx};
-use evagen_envs::{MultiAgentEnv, VecEnv, Views, env_rng, make_env, registry};
+use evagen_envs::{CountKey, MultiAgentEnv, VecEnv, Views, env_rng, make_env, registry};
+use rand::RngCore;
 
 const UP: usize = 0;
 const DOWN: usize = 1;
@@ -405,4 +406,51 @@ fn parallel_stepping_matches_serial() {
         trace
     };
     assert_eq!(run(1), run(2));
+}
+
+/// A vector env computes count keys only when asked ([`VecEnv::counting`]), and then they are
+/// each env's own keys for the observations to act on, across auto-resets.
+#[test]
+fn count_keys_are_computed_only_when_asked() {
+    let build = || (0..3).map(|_| make_env("pass/TCB").unwrap()).collect::<Vec<_>>();
+    let plain = VecEnv::new(build(), 2, 1);
+    assert!(plain.count_keys().is_none() && plain.final_count_keys().is_none(), "off by default");
+    let mut venv = VecEnv::new(build(), 2, 1).counting();
+    let mut twins = build();
+    let spec = venv.spec().clone();
+    let (mut obs, mut state, mut avail) = (
+        vec![0.0; spec.n_agents * spec.obs_dim],
+        vec![0.0; spec.state_dim],
+        vec![false; spec.n_agents * spec.n_actions],
+    );
+    for (k, twin) in twins.iter_mut().enumerate() {
+        twin.reset(venv.episode_seed(k), Views { obs: &mut obs, state: &mut state, avail: &mut avail });
+    }
+    let mut rng = env_rng(3, 0);
+    let mut ended = 0;
+    for _ in 0..700 {
+        let mut actions = vec![0; 3 * spec.n_agents];
+        for a in actions.iter_mut() {
+            *a = (rng.next_u64() % spec.n_actions as u64) as usize;
+        }
+        venv.step(&actions);
+        for (k, twin) in twins.iter_mut().enumerate() {
+            let n = spec.n_agents;
+            let out = twin.step(
+                &actions[k * n..(k + 1) * n],
+                Views { obs: &mut obs, state: &mut state, avail: &mut avail },
+            );
+            if out.done() {
+                ended += 1;
+                twin.reset(
+                    venv.episode_seed(k),
+                    Views { obs: &mut obs, state: &mut state, avail: &mut avail },
+                );
+            }
+            let mut keys = vec![CountKey::default(); n];
+            assert!(twin.count_keys(&mut keys));
+            assert_eq!(keys, venv.count_keys().unwrap()[k * n..(k + 1) * n], "env {k}");
+        }
+    }
+    assert!(ended >= 3, "episodes ended and were reset: {ended}");
 }

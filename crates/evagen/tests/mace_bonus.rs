@@ -221,7 +221,7 @@ fn visits_through_the_vector_env_count_resets_steps_and_final_cells() {
 
     let (envs, steps) = (3, 320);
     let venv_envs = (0..envs).map(|_| make_env("pass/mace").unwrap()).collect();
-    let mut venv = VecEnv::new(venv_envs, 7, 1);
+    let mut venv = VecEnv::new(venv_envs, 7, 1).counting();
     let spec = venv.spec().clone();
     let mut mace = Mace::new(&MaceConfig::default(), &spec, envs, steps, 0.99, true, 0).unwrap();
     let mut rng = EnvRng::seed_from_u64(1);

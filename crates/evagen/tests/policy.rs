@@ -49,7 +49,7 @@ fn play(policy: &mut Policy, episodes: usize, how: EvalPolicy) -> Vec<EpisodeMet
 #[test]
 fn a_loaded_policy_plays_the_evaluation_episodes() {
     for (name, algo, env, extra) in [
-        ("mlp", "mappo", "3m/dense", &[][..]),
+        ("mlp", "mappo", "urban/base", &[][..]),
         ("gru", "mappo", "pass/VMD", &["network.gru=true"][..]),
         ("eva", "eva-gen", "pass/VMD", &["eva.belief=sample"][..]),
     ] {

@@ -272,10 +272,12 @@ impl Trainer {
         })
     }
 
+    /// The training envs; they compute count keys only for a count-based bonus.
     fn make_venv(config: &Config, factory: &EnvFactory, env_steps: u64) -> Result<VecEnv, Error> {
         let envs = (0..config.n_envs).map(|_| factory()).collect::<Result<Vec<_>, _>>()?;
         let seed = derive_seed(derive_seed(config.seed, ENV_STREAM), env_steps);
-        Ok(VecEnv::new(envs, seed, 1))
+        let venv = VecEnv::new(envs, seed, 1);
+        Ok(if config.bonus()? == BonusKind::Mace { venv.counting() } else { venv })
     }
 
     /// The run's config.
