@@ -27,7 +27,7 @@ def test_unknown_names_suggest_the_nearest(make):
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        ({"combat.colisions": "push"}, "unknown field `colisions`, expected one of `collisions`"),
+        ({"combat.colisions": "push"}, "unknown field `colisions`, expected one of `rules`, `collisions`"),
         ({"combat": {"collisions": "pushh"}}, "unknown variant `pushh`, expected `orca` or `push`"),
         ({"combatt.collisions": "push"}, "unknown field `combatt`, expected `combat`"),
         ({"combat": {"enemy_ai": 3}}, "invalid type: integer `3`"),
@@ -40,17 +40,22 @@ def test_bad_options_are_refused_with_the_valid_ones(options, message):
 
 
 def test_options_change_the_rules_and_must_be_a_dict():
-    push = evagen.VecEnv("8m/CBC", 2, seed=5, options={"combat.collisions": "push"}, copy=True)
-    orca = evagen.VecEnv("8m/CBC", 2, seed=5, options={"combat": {"collisions": "orca"}}, copy=True)
-    default = evagen.VecEnv("8m/CBC", 2, seed=5, copy=True)
-    moves = np.full((2, 8), 4)
-    for _ in range(8):
-        a, b, c = push.step(moves)[0], orca.step(moves)[0], default.step(moves)[0]
-    assert np.array_equal(b, c) and not np.array_equal(a, b)
+    """2m_vs_1z's default enemy is `retarget`; SMAClite's `attack_move` plays other battles."""
+    make = lambda options=None: evagen.VecEnv("2m_vs_1z/CBC", 4, seed=5, options=options, copy=True)
+    retarget, attack_move, default = make({"combat.enemy_ai": "retarget"}), make({"combat": {"enemy_ai": "attack_move"}}), make()
+    differ = False
+    for _ in range(60):
+        actions = default.sample_actions()
+        a, b, c = retarget.step(actions)[0], attack_move.step(actions)[0], default.step(actions)[0]
+        assert np.array_equal(a, c), "auto is retarget on 2m_vs_1z"
+        differ |= not np.array_equal(a, b)
+    assert differ, "the enemy's targeting changes the battle"
+    with pytest.raises(ValueError, match="not simulated by this build"):
+        evagen.VecEnv("3m/CBC", 1, options={"combat.collisions": "push"})
     with pytest.raises(TypeError, match="dict"):
-        evagen.VecEnv("3m/CBC", 1, options="collisions=push")
+        evagen.VecEnv("3m/CBC", 1, options="enemy_ai=retarget")
     with pytest.raises(TypeError, match="options"):
-        evagen.ParallelEnv("3m/CBC", options={"combat": {"collisions": object()}})
+        evagen.ParallelEnv("3m/CBC", options={"combat": {"enemy_ai": object()}})
 
 
 def test_vec_env_refuses_bad_sizes_seeds_actions():
@@ -78,7 +83,7 @@ def test_vec_env_refuses_bad_sizes_seeds_actions():
     venv.step([[1, 1, 1], [1, 1, 1]])
     venv.step(np.ones((3, 2), np.int64).T)
     with pytest.raises(ValueError, match="fixed at construction"):
-        venv.reset(options={"combat.collisions": "push"})
+        venv.reset(options={"combat.enemy_ai": "retarget"})
 
 
 def test_parallel_env_refuses_bad_actions_and_steps_out_of_turn():

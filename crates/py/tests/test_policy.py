@@ -14,15 +14,15 @@ import pytest
 
 import evagen
 
-#: kind → (algorithm, env, extra `--set`s). Dense-reward combat and coins make episodes' returns
-#: differ, so equal means are no accident of all-zero returns; EVA-Gen acts on sampled beliefs,
-#: so its results depend on the evaluation's noise stream too.
+#: kind → (algorithm, env, extra `--set`s). UAV-MEC's arrivals, dense-reward combat and coins
+#: make episodes' returns differ, so equal means are no accident of all-zero returns; EVA-Gen acts
+#: on sampled beliefs, so its results depend on the evaluation's noise stream too.
 RUNS = {
-    "mlp": ("mappo", "3m/dense", []),
+    "mlp": ("mappo", "urban/base", []),
     "gru": ("mappo", "pass/VMD", ["network.gru=true"]),
     "eva-gen": ("eva-gen", "pass/VMD", ["eva.belief=sample"]),
     "cmimc": ("cmimc", "3m/dense", []),
-    "explaboff": ("explaboff", "3m/dense", []),
+    "explaboff": ("explaboff", "urban/base", []),
 }
 EPISODES = 6
 SMALL = ["n_envs=4", "rollout_len=50", "ppo.epochs=2", "eval_episodes=2", "eval_interval=1000000"]
@@ -165,7 +165,7 @@ def test_policy_refuses_bad_runs_and_batches(trained, tmp_path):
     n, od, a = policy.spec["n_agents"], policy.spec["obs_dim"], policy.spec["n_actions"]
     obs, mask = np.zeros((2, n, od), np.float32), np.ones((2, n, a), bool)
     assert policy.act(obs, mask).shape == (2, n) and policy.act(obs, mask).dtype == np.int64
-    with pytest.raises(ValueError, match=r"obs must have shape \[2, 3, 30\]"):
+    with pytest.raises(ValueError, match=rf"obs must have shape \[2, {n}, {od}\], got \[2, {n}, {od + 1}\]"):
         policy.act(np.zeros((2, n, od + 1), np.float32), mask)
     with pytest.raises(ValueError, match="action_mask must have shape"):
         policy.act(obs, mask[:, :, 1:])

@@ -92,7 +92,8 @@ pub enum Collisions {
 
 /// Which version of the combat rules a run was made under (`combat.rules`): a run's config
 /// names it so that runs of rules this build no longer simulates are never taken for runs of
-/// today's. A config without the key is from before SMAClite's rules.
+/// today's. A run's config without the key is from before SMAClite's rules (the reader of run
+/// configs says so; options given without it mean today's rules).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Rules {
@@ -105,11 +106,6 @@ pub enum Rules {
 }
 
 impl Rules {
-    /// What a config without `combat.rules` was made under.
-    fn absent() -> Rules {
-        Rules::BeforeSmaclite
-    }
-
     /// The config spelling.
     pub fn name(self) -> &'static str {
         match self {
@@ -173,8 +169,7 @@ impl EnemyAi {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CombatOptions {
-    /// The version of the rules (absent from a config: before SMAClite's).
-    #[serde(default = "Rules::absent")]
+    /// The version of the rules.
     pub rules: Rules,
     /// Collision model.
     pub collisions: Collisions,

@@ -384,6 +384,10 @@ impl World {
         let decoys = self.units.iter().filter(|u| u.decoy).count();
         if decoys > 0 {
             use rand::seq::SliceRandom;
+            // Back to the construction order first, so that the episode's order is a function
+            // of its seed alone (not of the episodes before it).
+            let units = &self.units;
+            self.slot_units.sort_unstable_by_key(|&u| units[usize::from(u)].id_in_faction);
             self.slot_units.shuffle(decoy_rng);
         }
         for (j, &u) in self.slot_units.iter().enumerate() {

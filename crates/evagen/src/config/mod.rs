@@ -258,9 +258,17 @@ impl Config {
     /// Parses a complete resolved config (a run's `config.toml`) and validates its values; the
     /// env is not built, so that a run of an env this build no longer simulates (combat rules
     /// before SMAClite's) can still be read, compared and reported.
+    ///
+    /// A config without `combat.rules` was written before the key existed, when the combat
+    /// rules were not yet SMAClite's: it reads as `before_smaclite`.
     pub fn from_toml(text: &str, origin: &str) -> Result<Config, Error> {
-        let config: Config = toml::from_str(text)
-            .map_err(|e| Error::Parse { origin: origin.to_string(), message: e.to_string() })?;
+        let bad = |e: toml::de::Error| Error::Parse { origin: origin.to_string(), message: e.to_string() };
+        let mut config: Config = toml::from_str(text).map_err(bad)?;
+        let table: toml::Table = text.parse().map_err(bad)?;
+        let versioned = table.get("combat").and_then(|c| c.get("rules")).is_some();
+        if !versioned {
+            config.combat.rules = crate::envs::combat::Rules::BeforeSmaclite;
+        }
         config.validate_values()?;
         Ok(config)
     }
