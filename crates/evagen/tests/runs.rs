@@ -77,8 +77,10 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     assert_eq!(meta["command"], "test");
     assert!(meta["end_unix"].as_f64().is_some());
     if meta["git_commit"].is_string() {
-        // Tests run inside the checkout the binary was built from.
-        assert_eq!(meta["build_commit"], meta["git_commit"], "{meta}");
+        // Tests run inside the checkout the binary was built from (`-dirty` while its code
+        // differs from the commit).
+        let built = meta["build_commit"].as_str().unwrap();
+        assert_eq!(built.trim_end_matches("-dirty"), meta["git_commit"], "{meta}");
     }
     let summary: serde_json::Value = serde_json::from_str(&read(&ra.dir.join("summary.json"))).unwrap();
     assert_eq!(summary["status"], "completed");
