@@ -134,6 +134,41 @@ fn a_sweep_takes_a_directory_for_its_run_only_when_every_setting_matches() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A combat run made before the rules were versioned (its config has no `combat.rules`) is of
+/// older rules: the sweep that would have made it refuses it by name, its table does not count it,
+/// and a report labels it apart from a run of today's rules.
+#[test]
+fn a_combat_run_of_older_rules_is_never_taken_for_one_of_todays() {
+    let dir = scratch("rules");
+    let sweep = TINY
+        .replace(r#"envs = ["pass/CRB", "pass/PFS"]"#, r#"envs = ["2m_vs_1z/dense"]"#)
+        .replace("seeds = [0, 1]", "seeds = [0]")
+        .replace("[[algos]]\nalgo = \"ippo\"\n", "");
+    std::fs::write(dir.join("c.toml"), &sweep).unwrap();
+    ok(&evagen(&["sweep", "run", "c.toml", "--workers", "1"], &dir));
+    let run = dir.join("runs/2m_vs_1z/dense/mappo/seed0");
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(config.contains("rules = \"smaclite\""), "every run names its rules: {config}");
+    std::fs::create_dir_all(dir.join("old/2m_vs_1z/dense/mappo")).unwrap();
+    let old = dir.join("old/2m_vs_1z/dense/mappo/seed0");
+    std::fs::rename(&run, &old).unwrap();
+    std::fs::write(old.join("config.toml"), config.replace("rules = \"smaclite\"\n", "")).unwrap();
+    std::fs::write(dir.join("old.toml"), sweep.replace(r#"out = "runs""#, r#"out = "old""#)).unwrap();
+
+    assert_eq!(plan(&dir, "old.toml")[0]["differs"][0], "combat.rules: \"before_smaclite\" → \"smaclite\"");
+    let err = fails(&evagen(&["sweep", "run", "old.toml", "--workers", "1"], &dir));
+    assert!(err.contains("combat.rules") && err.contains("--force"), "{err}");
+    let err = fails(&evagen(&["table", "old.toml"], &dir));
+    assert!(err.contains("combat.rules: \"before_smaclite\" → \"smaclite\""), "{err}");
+
+    ok(&evagen(&["sweep", "run", "c.toml", "--workers", "1"], &dir));
+    std::fs::rename(&old, dir.join("runs/2m_vs_1z/dense/mappo/seed1")).unwrap();
+    let table = ok(&evagen(&["report", "runs"], &dir));
+    assert_eq!(table.lines().skip(2).count(), 2, "two groups, never merged:\n{table}");
+    assert!(table.contains("rules=before_smaclite"), "{table}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 /// A sweep of 50 env steps over fixture runs: one trained to 100 (cut at 50: SR 50, AUC over
 /// [0, 50] = 0.5 · 0.5 = 25 %), one short of the budget (not an entry), one evaluated only past it.
 #[test]

@@ -158,6 +158,11 @@ mod tests {
         assert!(m.contains("did you mean `pass/GUD`"), "{m}");
         let m = msg(build_envs("3m/CBC", Some(r#"{"combat.colisions": "push"}"#), 1));
         assert!(m.contains("colisions") && m.contains("collisions"), "{m}");
-        assert_eq!(build_envs("3m/CBC", Some(r#"{"combat": {"collisions": "push"}}"#), 2).unwrap().len(), 2);
+        let m = msg(build_envs("3m/CBC", Some(r#"{"combat": {"collisions": "push"}}"#), 1));
+        assert!(m.contains("not simulated by this build"), "{m}");
+        assert_eq!(
+            build_envs("3m/CBC", Some(r#"{"combat": {"enemy_ai": "retarget"}}"#), 2).unwrap().len(),
+            2
+        );
     }
 }

@@ -388,8 +388,10 @@ mod tests {
         assert_eq!(scripted.rules_label(), None, "the scripted policy is no rule");
         let smaclite = CombatOptions { enemy_ai: EnemyAi::AttackMove, ..scripted };
         assert_eq!(smaclite.rules_label().as_deref(), Some("enemy_ai=attack_move"));
-        let old: CombatOptions =
-            serde_json::from_str(r#"{"collisions": "push", "enemy_ai": "retarget"}"#).unwrap();
+        let old: CombatOptions = serde_json::from_str(
+            r#"{"rules": "before_smaclite", "collisions": "push", "enemy_ai": "retarget"}"#,
+        )
+        .unwrap();
         assert_eq!(
             old.rules_label().as_deref(),
             Some("rules=before_smaclite, collisions=push, enemy_ai=retarget")

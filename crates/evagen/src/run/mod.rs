@@ -12,7 +12,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use serde::Serialize;
 use serde_json::{Value, json};
@@ -21,6 +21,7 @@ mod bench;
 mod curve;
 mod dir;
 mod logs;
+mod provenance;
 pub mod tensorboard;
 
 pub use bench::{BenchReport, bench};
@@ -34,6 +35,8 @@ use logs::{
     append_episodes, append_jsonl, append_row, episodes_header, eval_header, eval_row, train_header,
     train_row, truncate_jsonl, truncated_csv,
 };
+pub use provenance::shell_quoted;
+use provenance::{build_commit, new_meta, unix_now, written_by};
 
 use crate::config::{Config, EVAL_KEYS, EvalPolicy, RESUME_KEYS};
 use crate::envs::{EpisodeMetrics, MultiAgentEnv};
@@ -164,48 +167,6 @@ pub struct RunOutcome {
     pub summary: Summary,
 }
 
-/// `arg` as a POSIX shell word: unchanged if it holds only safe characters, else in single
-/// quotes (each `'` written as `'\''`), so that a command (`meta.json`'s, a batch script's) can be pasted back.
-pub fn shell_quoted(arg: &str) -> String {
-    let safe = |c: char| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c);
-    if !arg.is_empty() && arg.chars().all(safe) {
-        arg.to_string()
-    } else {
-        format!("'{}'", arg.replace('\'', "'\\''"))
-    }
-}
-
-/// The commit the binary was built from, if the build could read it.
-fn build_commit() -> Option<&'static str> {
-    Some(env!("EVAGEN_BUILD_COMMIT")).filter(|c| !c.is_empty())
-}
-
-fn unix_now() -> f64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
-}
-
-fn git(args: &[&str]) -> Option<String> {
-    let out = std::process::Command::new("git").args(args).output().ok()?;
-    out.status.success().then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
-}
-
-fn machine() -> Value {
-    let read = |p: &str| std::fs::read_to_string(p).ok();
-    let cpu = read("/proc/cpuinfo").and_then(|s| {
-        s.lines()
-            .find(|l| l.starts_with("model name"))
-            .and_then(|l| l.split_once(':'))
-            .map(|(_, v)| v.trim().to_string())
-    });
-    json!({
-        "hostname": read("/proc/sys/kernel/hostname").map(|s| s.trim().to_string()),
-        "os": std::env::consts::OS,
-        "arch": std::env::consts::ARCH,
-        "cpus": std::thread::available_parallelism().map_or(0, |n| n.get()),
-        "cpu": cpu,
-    })
-}
-
 /// How [`evaluate`] evaluates a trained run (every field optional).
 #[derive(Debug, Clone, Default)]
 pub struct EvalOptions {
@@ -235,26 +196,10 @@ pub fn train(
     let lock = lock(&dir)?;
     let trainer = Trainer::new(config.clone(), registry_factory(&config))?;
     write_file(&dir.join("config.toml"), &config.to_toml())?;
-    let dirty = git(&["status", "--porcelain"]).map(|s| !s.is_empty());
-    write_json(
-        &dir.join("meta.json"),
-        &json!({
-            "git_commit": git(&["rev-parse", "HEAD"]),
-            "git_dirty": dirty,
-            "build_commit": build_commit(),
-            "crate_version": env!("CARGO_PKG_VERSION"),
-            "command": opts.command,
-            "machine": machine(),
-            "start_unix": unix_now(),
-            "end_unix": null,
-            "resumes": [],
-        }),
-    )?;
+    write_json(&dir.join("meta.json"), &new_meta(&opts.command))?;
     let metrics = trainer.metric_names();
     append_row(&dir.join("train.csv"), &train_header(metrics, trainer.extension_columns()))?;
-    let provenance =
-        format!("# written by: {} (evagen build {})", opts.command, build_commit().unwrap_or("unknown"));
-    append_row(&dir.join("eval.csv"), &[provenance])?;
+    append_row(&dir.join("eval.csv"), &[written_by(&opts.command)])?;
     append_row(&dir.join("eval.csv"), &eval_header(metrics))?;
     append_row(&dir.join("eval_episodes.csv"), &episodes_header(metrics))?;
     append_row(
