@@ -194,6 +194,9 @@ fn a_recurrent_run_split_over_two_threads_is_reproducible() {
     for f in ["train.csv", "eval.csv"] {
         assert_eq!(read(&ra.dir.join(f)), read(&rb.dir.join(f)), "{f} differs between identical runs");
     }
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
 }
 
 #[test]
