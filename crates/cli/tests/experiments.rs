@@ -3,30 +3,10 @@
 //! `report` and `plot` keep incomparable runs apart and show killed ones, damaged logs and
 //! oversized inputs are refused with their figures, and nothing is ignored without a word.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod common;
-use common::{evagen, fails, fixture_run, ok};
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("evagen-experiments-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-const TINY: &str = r#"
-name = "tiny"
-steps = 100
-seeds = [0, 1]
-envs = ["pass/CRB", "pass/PFS"]
-out = "runs"
-set = ["n_envs=2", "rollout_len=25", "eval_interval=50", "eval_episodes=3", "checkpoint_interval=50", "ppo.epochs=1"]
-[[algos]]
-algo = "mappo"
-[[algos]]
-algo = "ippo"
-"#;
+use common::{TINY_SWEEP as TINY, evagen, fails, fixture_run, ok, scratch};
 
 fn plan(dir: &Path, file: &str) -> Vec<serde_json::Value> {
     let text = ok(&evagen(&["sweep", "plan", file, "--json"], dir));
@@ -35,7 +15,7 @@ fn plan(dir: &Path, file: &str) -> Vec<serde_json::Value> {
 
 #[test]
 fn a_sweep_takes_a_directory_for_its_run_only_when_every_setting_matches() {
-    let dir = scratch("identity");
+    let dir = scratch("experiments-identity");
     std::fs::write(dir.join("tiny.toml"), TINY).unwrap();
     ok(&evagen(&["sweep", "run", "tiny.toml", "--workers", "2"], &dir));
     assert!(plan(&dir, "tiny.toml").iter().all(|r| r["progress"] == "completed"));
@@ -139,7 +119,7 @@ fn a_sweep_takes_a_directory_for_its_run_only_when_every_setting_matches() {
 /// and a report labels it apart from a run of today's rules.
 #[test]
 fn a_combat_run_of_older_rules_is_never_taken_for_one_of_todays() {
-    let dir = scratch("rules");
+    let dir = scratch("experiments-rules");
     let sweep = TINY
         .replace(r#"envs = ["pass/CRB", "pass/PFS"]"#, r#"envs = ["2m_vs_1z/dense"]"#)
         .replace("seeds = [0, 1]", "seeds = [0]")
@@ -173,7 +153,7 @@ fn a_combat_run_of_older_rules_is_never_taken_for_one_of_todays() {
 /// [0, 50] = 0.5 · 0.5 = 25 %), one short of the budget (not an entry), one evaluated only past it.
 #[test]
 fn a_table_reads_every_cell_at_the_sweeps_budget() {
-    let dir = scratch("budget");
+    let dir = scratch("experiments-budget");
     let sweep = "name = \"b\"\nsteps = 50\nseeds = [0, 1]\nenvs = [\"pass/CRB\"]\nout = \"runs\"\nset = [\"n_envs=1\", \"rollout_len=10\"]\n[[algos]]\nalgo = \"mappo\"\n";
     std::fs::write(dir.join("b.toml"), sweep).unwrap();
     let sets = |seed: &'static str, steps: &'static str| {
@@ -211,7 +191,7 @@ fn a_table_reads_every_cell_at_the_sweeps_budget() {
 
 #[test]
 fn report_and_plot_keep_incomparable_runs_apart_and_show_killed_ones() {
-    let dir = scratch("groups");
+    let dir = scratch("experiments-groups");
     let runs = dir.join("runs");
     let rows = [(0, 0.0, 0.0), (50_000, 0.5, 50.0), (100_000, 1.0, 100.0)];
     fixture_run(&runs.join("a/seed0"), &["seed=0", "steps=300000"], Some("completed"), &rows);
@@ -254,7 +234,7 @@ fn report_and_plot_keep_incomparable_runs_apart_and_show_killed_ones() {
 /// resumed, and the failed resume leaves every file as it was.
 #[test]
 fn a_resume_that_cannot_start_changes_nothing() {
-    let dir = scratch("resume");
+    let dir = scratch("experiments-resume");
     let args = [
         "train",
         "--env",
@@ -310,7 +290,7 @@ fn a_resume_that_cannot_start_changes_nothing() {
 
 #[test]
 fn oversized_ignored_and_conflicting_inputs_are_refused_by_name() {
-    let dir = scratch("inputs");
+    let dir = scratch("experiments-inputs");
     let cases: &[(&[&str], &str)] = &[
         (
             &["train", "--env", "pass/CRB", "--set", "n_envs=1000000", "--steps", "1000000000000"],

@@ -4,27 +4,13 @@
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{evagen, ok};
+use common::{TINY_SWEEP, evagen, ok, scratch};
 
 /// A scratch directory with a 4-run sweep (pass/CRB, MAPPO and IPPO, seeds 0 and 1, 100 env
 /// steps each, checkpoints at 50 and 100).
 fn tiny() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("evagen-sweep-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let sweep = r#"
-name = "tiny"
-steps = 100
-seeds = [0, 1]
-envs = ["pass/CRB"]
-out = "runs"
-set = ["n_envs=2", "rollout_len=25", "eval_interval=50", "eval_episodes=1", "checkpoint_interval=50", "ppo.epochs=1"]
-[[algos]]
-algo = "mappo"
-[[algos]]
-algo = "ippo"
-"#;
-    std::fs::write(dir.join("tiny.toml"), sweep).unwrap();
+    let dir = scratch("sweep");
+    std::fs::write(dir.join("tiny.toml"), TINY_SWEEP.replace(r#", "pass/PFS""#, "")).unwrap();
     dir
 }
 

@@ -1,9 +1,33 @@
-//! What the CLI tests share: running the binary, and run directories made by hand (a resolved
-//! `config.toml` from `evagen config`, an `eval.csv`, a summary).
+//! What the CLI tests share: running the binary, scratch folders, a tiny sweep, and run
+//! directories made by hand (a resolved `config.toml` from `evagen config`, an `eval.csv`, a
+//! summary).
 #![allow(dead_code)] // each test binary uses its own part
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+/// A fresh, empty folder `evagen-NAME-PID` under the system's temporary folder.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("evagen-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A tiny sweep of 8 runs: pass/CRB and pass/PFS × MAPPO and IPPO × seeds 0 and 1 (tests cut it
+/// down with `replace`), 100 env steps each, evaluations (3 episodes) and checkpoints every 50.
+pub const TINY_SWEEP: &str = r#"
+name = "tiny"
+steps = 100
+seeds = [0, 1]
+envs = ["pass/CRB", "pass/PFS"]
+out = "runs"
+set = ["n_envs=2", "rollout_len=25", "eval_interval=50", "eval_episodes=3", "checkpoint_interval=50", "ppo.epochs=1"]
+[[algos]]
+algo = "mappo"
+[[algos]]
+algo = "ippo"
+"#;
 
 /// `evagen ARGS` in `dir`.
 pub fn evagen(args: &[&str], dir: &Path) -> Output {
