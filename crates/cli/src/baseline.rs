@@ -37,8 +37,8 @@ fn mean_std(values: &[f64]) -> (f64, f64) {
 /// Runs `evagen baseline`.
 pub fn run(args: &BaselineArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
-    let options = args.options.options()?;
     for name in &args.names {
+        let options = args.options.options(name)?;
         let names = make_env_with(name, &options)?.metric_names();
         println!(
             "\n`{name}`{}, {} episodes (seeds {}–{}):\n",

@@ -166,7 +166,7 @@ impl Progress {
 
 /// Times `args.repeat` runs of `args.steps` vectorised steps of `name`.
 fn bench_one(name: &str, args: &BenchEnvArgs, progress: &Progress) -> anyhow::Result<EnvBench> {
-    let options = args.options.options()?;
+    let options = args.options.options(name)?;
     let spec = make_env_with(name, &options)?.spec().clone();
     evagen::memory::check(
         || format!("--envs {} of {name}", args.envs),

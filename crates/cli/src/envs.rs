@@ -14,12 +14,15 @@ pub struct EnvOptionArgs {
 }
 
 impl EnvOptionArgs {
-    /// The options these arguments give, or an error naming a key that is not an env option.
-    pub fn options(&self) -> anyhow::Result<EnvOptions> {
+    /// The options these arguments give for env `name`, or an error naming a key that is not an
+    /// env option or that `name` does not read.
+    pub fn options(&self, name: &str) -> anyhow::Result<EnvOptions> {
         if let Some(bad) = self.set.iter().find(|s| !s.starts_with("combat.")) {
             anyhow::bail!("--set {bad}: only env options (combat.*) apply here");
         }
-        Ok(Config::resolve(&[], &self.set)?.env_options())
+        let overrides: Vec<String> =
+            std::iter::once(format!("env={name}")).chain(self.set.iter().cloned()).collect();
+        Ok(Config::resolve(&[], &overrides)?.env_options())
     }
 
     /// The options as `--set` arguments that reproduce them ("" for none).

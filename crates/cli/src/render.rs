@@ -167,7 +167,7 @@ pub fn run(args: &RenderArgs) -> anyhow::Result<()> {
         }
         None => {
             let name = args.name.as_deref().expect("clap requires a name without --run");
-            let mut env = make_env_with(name, &args.options.options()?)?;
+            let mut env = make_env_with(name, &args.options.options(name)?)?;
             legend = env.legend();
             let metrics =
                 play_episode(env.as_mut(), args.seed, args.policy.into(), |env| frames.push(env.render()));
