@@ -1,6 +1,10 @@
-//! Row-major `f32` kernels of the fused networks ([`super::fused`]): matrix products
-//! (matrixmultiply's `sgemm`), dense layers, LayerNorm, the nonlinearities and the GRU's gates,
-//! forward and backward, each one pass over caller-owned buffers.
+//! Row-major `f32` kernels of the fused networks ([`super::fused`]): matrix products, dense
+//! layers, LayerNorm, the nonlinearities and the GRU's gates, forward and backward, each one
+//! pass over caller-owned buffers.
+//!
+//! Dense layers multiply through [`narrow_gemm`] on machines with AVX-512 and through
+//! matrixmultiply's `sgemm` ([`gemm`]) elsewhere; the two sum in different orders, so a run's
+//! numbers depend on which one its machine has (as they did on sgemm's own kernels).
 //!
 //! The element-wise kernels are compiled for AVX-512 and AVX2 besides the baseline and picked
 //! at run time (the `multiversion` crate). Their sums run over eight fixed lanes and no
@@ -9,6 +13,7 @@
 use multiversion::multiversion;
 
 use super::Activation;
+use super::narrow_gemm::{self, Start};
 
 /// Rows of `a` (and of `c`) and the inner dimension are cut into blocks of at most this many,
 /// so that matrixmultiply's packing buffers stay small enough for the allocator to reuse
@@ -61,14 +66,54 @@ pub fn gemm(
     }
 }
 
+/// A dense layer's product `c = start + a·b`, `a` read transposed when `a_t`, `b` when `b_t`:
+/// [`narrow_gemm`] where this machine runs it (a transposed `b`, the layer's weights, copied
+/// first), else [`gemm`].
+#[allow(clippy::too_many_arguments)]
+fn layer_product(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    a_t: bool,
+    b: &[f32],
+    b_t: bool,
+    start: Start,
+    c: &mut [f32],
+) {
+    if !narrow_gemm::available() {
+        let beta = match start {
+            Start::Zero => 0.0,
+            Start::C => 1.0,
+            Start::Row(row) => {
+                c[..m * n].chunks_exact_mut(n).for_each(|r| r.copy_from_slice(row));
+                1.0
+            }
+        };
+        return gemm(m, k, n, a, a_t, b, b_t, beta, c);
+    }
+    if !b_t {
+        return narrow_gemm::product(m, k, n, a, a_t, b, start, c);
+    }
+    thread_local! {
+        static TRANSPOSED: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    TRANSPOSED.with_borrow_mut(|bt| {
+        bt.resize(k * n, 0.0);
+        for (j, row) in b[..n * k].chunks_exact(k).enumerate() {
+            for (p, &v) in row.iter().enumerate() {
+                bt[p * n + j] = v;
+            }
+        }
+        narrow_gemm::product(m, k, n, a, a_t, bt, start, c);
+    });
+}
+
 /// `y = x·w + b` over the rows of `x [R × in]`; `w [in × out]`, `b [out]`, `y [R × out]`.
 pub fn dense_forward(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
     let (input, output) = (w.len() / b.len(), b.len());
     let rows = x.len() / input;
-    for row in y.chunks_exact_mut(output) {
-        row.copy_from_slice(b);
-    }
-    gemm(rows, input, output, x, false, w, false, 1.0, y);
+    layer_product(rows, input, output, x, false, w, false, Start::Row(b), y);
 }
 
 /// Accumulates the gradients of a dense layer from its input `x [R × in]` and the output
@@ -84,12 +129,12 @@ pub fn dense_backward(
     let output = db.len();
     let input = w.len() / output;
     let rows = dy.len() / output;
-    gemm(input, rows, output, x, true, dy, false, 1.0, dw);
+    layer_product(input, rows, output, x, true, dy, false, Start::C, dw);
     for row in dy.chunks_exact(output) {
         db.iter_mut().zip(row).for_each(|(d, g)| *d += g);
     }
     if let Some(dx) = dx {
-        gemm(rows, output, input, dy, false, w, true, 0.0, dx);
+        layer_product(rows, output, input, dy, false, w, true, Start::Zero, dx);
     }
 }
 
@@ -106,6 +151,10 @@ pub struct NormTape {
 
 /// The ε of every LayerNorm (PyTorch's default).
 pub const LN_EPS: f32 = 1e-5;
+
+/// Rows whose LayerNorm statistics are all taken before any of them is used, so that the
+/// CPU overlaps the rows' reductions instead of waiting on each.
+const NORM_ROWS: usize = 16;
 
 /// Σ a·b with eight independent accumulators, so that the compiler vectorises it.
 #[inline(always)]
@@ -146,17 +195,29 @@ pub fn layer_norm_forward(x: &[f32], gamma: &[f32], beta: &[f32], tape: &mut Nor
     let out = &mut tape.out[span];
     let rstd = &mut tape.rstd[first_row..first_row + rows];
     let inv_f = 1.0 / f as f32;
-    for (((xr, hr), or), s) in
-        x.chunks_exact(f).zip(xhat.chunks_exact_mut(f)).zip(out.chunks_exact_mut(f)).zip(rstd)
+    let block = NORM_ROWS * f;
+    for (((x, xhat), out), rstd) in
+        x.chunks(block).zip(xhat.chunks_mut(block)).zip(out.chunks_mut(block)).zip(rstd.chunks_mut(NORM_ROWS))
     {
-        let mean = sum(xr) * inv_f;
-        for (h, v) in hr.iter_mut().zip(xr) {
-            *h = v - mean;
+        // Centre the rows and sum their squares; then every 1/σ at once (the square root and
+        // the division, vectorised, no longer wait on each row's sums); then scale.
+        let mut variance = [1.0f32; NORM_ROWS];
+        for ((xr, hr), var) in x.chunks_exact(f).zip(xhat.chunks_exact_mut(f)).zip(&mut variance) {
+            let mean = sum(xr) * inv_f;
+            for (h, v) in hr.iter_mut().zip(xr) {
+                *h = v - mean;
+            }
+            *var = dot(hr, hr) * inv_f;
         }
-        *s = 1.0 / (dot(hr, hr) * inv_f + LN_EPS).sqrt();
-        for (((h, o), g), b) in hr.iter_mut().zip(or.iter_mut()).zip(gamma).zip(beta) {
-            *h *= *s;
-            *o = *h * g + b;
+        let inverse = variance.map(|v| 1.0 / (v + LN_EPS).sqrt());
+        for (((hr, or), s), inv) in
+            xhat.chunks_exact_mut(f).zip(out.chunks_exact_mut(f)).zip(rstd).zip(inverse)
+        {
+            *s = inv;
+            for (((h, o), g), b) in hr.iter_mut().zip(or.iter_mut()).zip(gamma).zip(beta) {
+                *h *= inv;
+                *o = *h * g + b;
+            }
         }
     }
 }
@@ -179,20 +240,30 @@ pub fn layer_norm_backward(
     let xhat = &tape.xhat[first_row * f..(first_row + rows) * f];
     let rstd = &tape.rstd[first_row..first_row + rows];
     let inv_f = 1.0 / f as f32;
-    for (((g, h), d), s) in dy.chunks_exact(f).zip(xhat.chunks_exact(f)).zip(dx.chunks_exact_mut(f)).zip(rstd)
+    let block = NORM_ROWS * f;
+    for (((dy, xhat), dx), rstd) in
+        dy.chunks(block).zip(xhat.chunks(block)).zip(dx.chunks_mut(block)).zip(rstd.chunks(NORM_ROWS))
     {
-        for (((dg, db), gj), hj) in dgamma.iter_mut().zip(dbeta.iter_mut()).zip(g).zip(h) {
-            *dg += gj * hj;
-            *db += gj;
+        // d = dx̂ = dy·γ and its two means for every row, then dx = (d − mean(d) − x̂·mean(d·x̂))/σ.
+        let mut means = [(0.0f32, 0.0f32); NORM_ROWS];
+        for (((g, h), d), mean) in
+            dy.chunks_exact(f).zip(xhat.chunks_exact(f)).zip(dx.chunks_exact_mut(f)).zip(&mut means)
+        {
+            for (((dg, db), gj), hj) in dgamma.iter_mut().zip(dbeta.iter_mut()).zip(g).zip(h) {
+                *dg += gj * hj;
+                *db += gj;
+            }
+            for ((dj, gj), gm) in d.iter_mut().zip(g).zip(gamma) {
+                *dj = gj * gm;
+            }
+            *mean = (sum(d) * inv_f, dot(d, h) * inv_f);
         }
-        // d = dx̂ = dy·γ, then dx = (d − mean(d) − x̂·mean(d·x̂))/σ.
-        for ((dj, gj), gm) in d.iter_mut().zip(g).zip(gamma) {
-            *dj = gj * gm;
-        }
-        let mean_d = sum(d) * inv_f;
-        let mean_dh = dot(d, h) * inv_f;
-        for (dj, hj) in d.iter_mut().zip(h) {
-            *dj = s * (*dj - mean_d - hj * mean_dh);
+        for (((d, h), s), (mean_d, mean_dh)) in
+            dx.chunks_exact_mut(f).zip(xhat.chunks_exact(f)).zip(rstd).zip(means)
+        {
+            for (dj, hj) in d.iter_mut().zip(h) {
+                *dj = s * (*dj - mean_d - hj * mean_dh);
+            }
         }
     }
 }

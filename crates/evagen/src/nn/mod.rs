@@ -13,6 +13,7 @@
 
 pub mod fused;
 pub mod kernels;
+pub mod narrow_gemm;
 
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Device, Tensor, TensorData, activation};
