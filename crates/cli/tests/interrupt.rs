@@ -31,6 +31,8 @@ fn sigint_checkpoints_exits_130_and_the_run_resumes() {
     assert_eq!(status.code(), Some(130), "{status}");
     let summary = std::fs::read_to_string(dir.join("summary.json")).expect("a summary");
     assert!(summary.contains("\"status\": \"interrupted\""), "{summary}");
+    let first_wall_s = number(&summary, "total_wall_s");
+    assert_eq!(first_wall_s, number(&summary, "wall_s"), "one process so far: {summary}");
     let done = rows(&dir.join("train.csv")) as u64 - 1;
     let steps = (done + 2) * 100;
     let resumed = Command::new(bin)
@@ -43,7 +45,15 @@ fn sigint_checkpoints_exits_130_and_the_run_resumes() {
     let summary = std::fs::read_to_string(dir.join("summary.json")).expect("a summary");
     assert!(summary.contains("\"status\": \"completed\""), "{summary}");
     assert!(summary.contains("--resume"), "the summary names the resume that finished the run: {summary}");
+    let total = number(&summary, "total_wall_s");
+    assert_eq!(total, first_wall_s + number(&summary, "wall_s"), "both processes' seconds: {summary}");
     std::fs::remove_dir_all(&out).unwrap();
+}
+
+/// The number `key` of a JSON object.
+fn number(json: &str, key: &str) -> f64 {
+    let value: serde_json::Value = serde_json::from_str(json).expect("a JSON summary");
+    value[key].as_f64().unwrap_or_else(|| panic!("no number {key} in {json}"))
 }
 
 /// Waits until every one of `files` has at least `rows` lines.
@@ -79,6 +89,8 @@ fn sigterm_checkpoints_and_exits_143() {
     assert_eq!(child.wait().unwrap().code(), Some(143));
     let summary = std::fs::read_to_string(dir.join("summary.json")).expect("a summary");
     assert!(summary.contains("\"status\": \"interrupted\""), "{summary}");
+    let first_wall_s = number(&summary, "total_wall_s");
+    assert_eq!(first_wall_s, number(&summary, "wall_s"), "one process so far: {summary}");
     let done: u64 =
         serde_json::from_str::<serde_json::Value>(&summary).unwrap()["env_steps"].as_u64().unwrap();
     assert!(dir.join(format!("checkpoints/step{done:012}.ckpt")).is_file(), "a checkpoint where it stopped");

@@ -117,6 +117,9 @@ pub struct Summary {
     pub iterations: u64,
     /// Wall seconds of this process's part of the run.
     pub wall_s: f64,
+    /// Wall seconds of every process of the run that wrote a summary: `wall_s` plus the total
+    /// of the summary this process resumed from (a process killed outright wrote none).
+    pub total_wall_s: f64,
     /// Env steps per second of this process's part of the run.
     pub sps: f64,
     /// The last evaluation.
@@ -156,6 +159,17 @@ pub fn final_sampled_eval(dir: &Path) -> Result<Option<SampledEval>, Error> {
             .map(Some)
             .map_err(|e| Error::Parse { origin: path.display().to_string(), message: e.to_string() }),
     }
+}
+
+/// The wall seconds that the summary in `dir` records over all its processes (`wall_s` in a
+/// summary from before `total_wall_s`); 0 without a summary.
+fn recorded_wall_s(dir: &Path) -> Result<f64, Error> {
+    let path = dir.join("summary.json");
+    if !path.is_file() {
+        return Ok(0.0);
+    }
+    let value = read_json(&path)?;
+    Ok(value.get("total_wall_s").or(value.get("wall_s")).and_then(Value::as_f64).unwrap_or(0.0))
 }
 
 /// What a finished (or interrupted) run left.
@@ -383,6 +397,7 @@ fn drive(
             events.row(&eval_cols, &row)
         };
     let start = Instant::now();
+    let earlier_wall_s = recorded_wall_s(&dir)?;
     let start_steps = trainer.env_steps();
     let mut last_ckpt = latest_checkpoint(&dir).ok();
     let mut last_eval = None;
@@ -474,6 +489,7 @@ fn drive(
         env_steps: trainer.env_steps(),
         iterations: trainer.iteration(),
         wall_s,
+        total_wall_s: earlier_wall_s + wall_s,
         sps: (trainer.env_steps() - start_steps) as f64 / wall_s.max(1e-9),
         final_eval: curve.last().copied(),
         final_sampled_eval,
