@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use evagen::run::read_eval_columns;
+use evagen::run::{read_eval_columns, read_train_columns};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -51,8 +51,9 @@ pub struct PlotArgs {
     /// The evaluation curve to draw.
     #[arg(long, value_enum, default_value = "success")]
     metric: Metric,
-    /// Draw this `eval.csv` metric instead of `--metric`, e.g. `vr_ls` (UAV-MEC) or
-    /// `enemies_killed` (combat), on its own scale.
+    /// Draw this column instead of `--metric`, on its own scale: an `eval.csv` metric, e.g.
+    /// `vr_ls` (UAV-MEC) or `enemies_killed` (combat), or a `train.csv` column (one point per
+    /// iteration), e.g. `loss/entropy`, `train/success_rate`, `reward/novelty`.
     #[arg(long, value_name = "NAME")]
     column: Option<String>,
     /// Image width in pixels.
@@ -119,12 +120,13 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     for group in &groups {
         let mut of_group = Vec::new();
         for run in &group.runs {
-            let curve: Curve = match &args.column {
-                Some(name) => {
-                    read_eval_columns(&run.dir, &[&format!("eval/{}", name.trim_start_matches("eval/"))])?
-                        .into_iter()
-                        .map(|(steps, v)| (steps as f64, f64::from(v[0])))
-                        .collect()
+            let curve: Curve = match args.column.as_deref().map(Column::of) {
+                Some(column) => {
+                    let rows = match &column {
+                        Column::Eval(name) => read_eval_columns(&run.dir, &[&format!("eval/{name}")])?,
+                        Column::Train(name) => read_train_columns(&run.dir, &[name])?,
+                    };
+                    rows.into_iter().map(|(steps, v)| (steps as f64, f64::from(v[0]))).collect()
                 }
                 None => run
                     .curve
@@ -149,8 +151,9 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
         }
         curves.push((label, of_group));
     }
-    let axis = match &args.column {
-        Some(name) => Axis::Free(format!("evaluation {}", name.trim_start_matches("eval/"))),
+    let axis = match args.column.as_deref().map(Column::of) {
+        Some(Column::Eval(name)) => Axis::Free(format!("evaluation {name}")),
+        Some(Column::Train(name)) => Axis::Free(format!("training {name} (per iteration)")),
         None if args.metric == Metric::Success => Axis::Percent,
         None => Axis::Free("evaluation return".to_string()),
     };
@@ -183,6 +186,26 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
         groups.iter().map(|g| g.runs.len()).sum::<usize>()
     );
     Ok(())
+}
+
+/// A `--column`: an evaluation metric (`eval.csv`'s `eval/<name>`) or a `train.csv` column.
+enum Column<'a> {
+    /// An `eval.csv` metric, without its `eval/` prefix.
+    Eval(&'a str),
+    /// A `train.csv` column by its full name (`loss/entropy`).
+    Train(&'a str),
+}
+
+impl<'a> Column<'a> {
+    /// `eval/<name>` and a bare name are evaluation metrics; any other `<table>/<name>` is a
+    /// `train.csv` column.
+    fn of(name: &'a str) -> Column<'a> {
+        match name.strip_prefix("eval/") {
+            Some(metric) => Column::Eval(metric),
+            None if name.contains('/') => Column::Train(name),
+            None => Column::Eval(name),
+        }
+    }
 }
 
 /// The y axis of a plot.

@@ -58,6 +58,21 @@ fn plots_fixture_runs_to_png_and_svg_and_refuses_bad_input() {
     let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "vr_ls"]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("no column `eval/vr_ls`"));
 
+    // A train.csv column, one point per iteration.
+    for (k, seed) in ["mappo/seed0", "mappo/seed1", "eva-gen/seed0"].iter().enumerate() {
+        let log = format!("env_steps,iteration,loss/entropy\n1000,1,1.{k}\n2000,2,0.{k}\n");
+        std::fs::write(runs.join("pass/PFS").join(seed).join("train.csv"), log).unwrap();
+    }
+    let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "loss/entropy"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("training loss/entropy (per iteration)"));
+    let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "loss/valeu"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("train.csv") && err.contains("no column `loss/valeu`"),
+        "{err}"
+    );
+
     let out = plot(&[runs_arg, "--out", root.join("x.jpg").to_str().unwrap()]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains(".png or an .svg"));
     std::fs::create_dir_all(root.join("empty")).unwrap();

@@ -1,4 +1,5 @@
-//! A run's evaluation curve (`eval.csv`) and its statistics: steps to a success rate, AUC.
+//! A run's evaluation curve (`eval.csv`) and its statistics: steps to a success rate, AUC; the
+//! columns of its logs (`eval.csv`, `train.csv`).
 
 use std::path::Path;
 
@@ -32,8 +33,20 @@ pub fn read_eval_curve(dir: &Path) -> Result<Vec<EvalPoint>, Error> {
 /// with another number of fields than the header (cut short), a value that is not a finite
 /// number or steps that do not increase is an error naming the file and the row.
 pub fn read_eval_columns(dir: &Path, names: &[&str]) -> Result<Vec<(u64, Vec<f32>)>, Error> {
-    let path = dir.join("eval.csv");
-    let text = std::fs::read_to_string(&path).map_err(Error::io("reading", &path))?;
+    read_columns(&dir.join("eval.csv"), names, false)
+}
+
+/// [`read_eval_columns`] of a run directory's `train.csv` (one row per iteration), e.g.
+/// `loss/entropy` or `reward/novelty`; rows where the named cells are empty (a column that
+/// some iterations do not log) are left out.
+pub fn read_train_columns(dir: &Path, names: &[&str]) -> Result<Vec<(u64, Vec<f32>)>, Error> {
+    read_columns(&dir.join("train.csv"), names, true)
+}
+
+/// The env steps and the named columns of every row of the log at `path`; with `skip_empty`,
+/// rows whose named cells are all empty are left out.
+fn read_columns(path: &Path, names: &[&str], skip_empty: bool) -> Result<Vec<(u64, Vec<f32>)>, Error> {
+    let text = std::fs::read_to_string(path).map_err(Error::io("reading", path))?;
     let bad = |message: String| Error::Parse { origin: path.display().to_string(), message };
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
@@ -46,29 +59,32 @@ pub fn read_eval_columns(dir: &Path, names: &[&str]) -> Result<Vec<(u64, Vec<f32
     };
     let steps = col("env_steps")?;
     let cols = names.iter().map(|n| col(n)).collect::<Result<Vec<_>, _>>()?;
-    lines
-        .map(|line| {
-            let cells: Vec<&str> = line.split(',').collect();
-            let cell = |i: usize| cells.get(i).copied().unwrap_or_default();
-            let row = |why: &str| bad(format!("bad row `{line}`: {why}"));
-            if cells.len() != header.len() {
-                return Err(row(&format!("{} fields, the header has {}", cells.len(), header.len())));
-            }
-            let values = cols
-                .iter()
-                .map(|&c| match cell(c).parse::<f32>() {
-                    Ok(v) if v.is_finite() => Ok(v),
-                    _ => Err(row(&format!("`{}` is not a finite number", cell(c)))),
-                })
-                .collect::<Result<_, _>>()?;
-            let step: u64 = cell(steps).parse().map_err(|_| row("no env step"))?;
-            if last_step.is_some_and(|s| s >= step) {
-                return Err(row("its env steps do not follow the previous row's"));
-            }
-            last_step = Some(step);
-            Ok((step, values))
-        })
-        .collect()
+    let mut rows = Vec::new();
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let cell = |i: usize| cells.get(i).copied().unwrap_or_default();
+        let row = |why: &str| bad(format!("bad row `{line}`: {why}"));
+        if cells.len() != header.len() {
+            return Err(row(&format!("{} fields, the header has {}", cells.len(), header.len())));
+        }
+        let step: u64 = cell(steps).parse().map_err(|_| row("no env step"))?;
+        if last_step.is_some_and(|s| s >= step) {
+            return Err(row("its env steps do not follow the previous row's"));
+        }
+        last_step = Some(step);
+        if skip_empty && cols.iter().all(|&c| cell(c).is_empty()) {
+            continue;
+        }
+        let values = cols
+            .iter()
+            .map(|&c| match cell(c).parse::<f32>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(row(&format!("`{}` is not a finite number", cell(c)))),
+            })
+            .collect::<Result<_, _>>()?;
+        rows.push((step, values));
+    }
+    Ok(rows)
 }
 
 /// The first evaluated env-step count with success rate ≥ `threshold`.
@@ -104,6 +120,23 @@ mod tests {
 
     fn point(env_steps: u64, success_rate: f32) -> EvalPoint {
         EvalPoint { env_steps, success_rate, mean_return: 0.0 }
+    }
+
+    #[test]
+    fn train_columns_leave_out_the_iterations_that_do_not_log_them() {
+        let dir = std::env::temp_dir().join(format!("evagen-train-columns-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = "env_steps,iteration,loss/entropy,eva/g\n100,1,1.5,\n200,2,1.25,0.5\n300,3,1,\n";
+        std::fs::write(dir.join("train.csv"), log).unwrap();
+        let entropy = read_train_columns(&dir, &["loss/entropy"]).unwrap();
+        assert_eq!(entropy, vec![(100, vec![1.5]), (200, vec![1.25]), (300, vec![1.0])]);
+        assert_eq!(read_train_columns(&dir, &["eva/g"]).unwrap(), vec![(200, vec![0.5])]);
+        let err = read_train_columns(&dir, &["loss/valeu"]).unwrap_err().to_string();
+        assert!(err.contains("train.csv") && err.contains("no column `loss/valeu`"), "{err}");
+        std::fs::write(dir.join("train.csv"), "env_steps,loss/entropy\n100,x\n").unwrap();
+        let err = read_train_columns(&dir, &["loss/entropy"]).unwrap_err().to_string();
+        assert!(err.contains("`x` is not a finite number"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -25,7 +25,7 @@ mod provenance;
 pub mod tensorboard;
 
 pub use bench::{BenchReport, bench};
-pub use curve::{EvalPoint, auc, read_eval_columns, read_eval_curve, steps_to};
+pub use curve::{EvalPoint, auc, read_eval_columns, read_eval_curve, read_train_columns, steps_to};
 use dir::{
     RunLock, checkpoint_path, checkpoints, lock, prune_checkpoints, read_json, read_run_config, write_file,
     write_json,
