@@ -74,7 +74,7 @@ fn mappo_on_the_autodiff_path_solves_the_corridor() {
 }
 
 /// At the defaults (a 32-dim latent, the flow belief, standardised latents, aux_lr 3e-4, 256-row
-/// denoiser batches). Measured, seeds 0–7, with matrixmultiply's products: 64640, 20480, 4160,
+/// denoiser batches). Measured (`scan_seeds` below), seeds 0–7, with matrixmultiply's products: 64640, 20480, 4160,
 /// 4160, 1920, never, 2560, 9280 env steps; with the AVX-512 products of `nn::narrow_gemm`
 /// (another summation order): 34880, never, 4160, 4160, 1920, never, 2560, 9280. So 2 of 3. With 128-row batches seeds 0
 /// and 1 never got there within 96 k; at aux_lr 1e-3 (the default before results/
@@ -106,9 +106,22 @@ fn cmimc_solves_the_corridor() {
 /// 960, 3520, 3840). Seeds 0–7: 7 of 8 within 32k (MAPPO 5 of 8); with the bonus from 64 good
 /// samples 6 of 8. With the Donsker–Varadhan form per sample (T − log mean e^T, unbounded below)
 /// instead of ExplabOff's JSD form, 2 of 8. With the AVX-512 products of `nn::narrow_gemm`
-/// (another summation order), seeds 0–7: 960, 16640, never, 2240, 20800, 1920, 13760, 31040
+/// (another summation order), seeds 0–7 (`scan_seeds`): 960, 16640, never, 2240, 20800, 1920, 13760, 31040
 /// (matrixmultiply's: 960, 19840, 26560, 2240, 28480, 1920, 13760, never). So 2 of 3.
 #[test]
 fn explaboff_solves_the_corridor() {
     check_within("explaboff", &[], BUDGET, 2);
+}
+
+/// The seed scans quoted above: env steps to solve for seeds 0–7 of `ALGO` (default eva-gen)
+/// within `BUDGET` (default 128 000), printed, asserting nothing. Run with
+/// `ALGO=explaboff BUDGET=32000 cargo test --release -p evagen --test learning -- --ignored
+/// --nocapture scan`.
+#[test]
+#[ignore = "a measurement, not a check"]
+fn scan_seeds() {
+    let algo = std::env::var("ALGO").unwrap_or_else(|_| "eva-gen".into());
+    let budget = std::env::var("BUDGET").map_or(EVA_BUDGET, |b| b.parse().expect("BUDGET: env steps"));
+    let results: Vec<Option<u64>> = (0..8).map(|seed| steps_to_solve(&algo, seed, &[], budget)).collect();
+    eprintln!("{algo} within {budget}: env steps to SR ≥ 0.9, seeds 0–7: {results:?}");
 }
