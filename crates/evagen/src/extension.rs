@@ -199,7 +199,7 @@ impl Extension for EvaGen {
     fn after_optimizer_step(&mut self, model: &ActorCritic) -> Result<(), Error> {
         match &model.critic {
             Critic::Latent(critic) => self.track(&critic.encoder),
-            Critic::Plain(_) => Ok(()),
+            Critic::Plain(_) | Critic::Head(_) => Ok(()),
         }
     }
 

@@ -60,6 +60,13 @@ fn ippo_solves_the_corridor() {
     check("ippo", &[]);
 }
 
+/// One trunk (and GRU) for the policy and the value heads, as JaxMARL's IPPO-RNN.
+#[test]
+fn ippo_with_a_shared_trunk_solves_the_corridor() {
+    check("ippo", &["network.shared_trunk=true"]);
+    check("ippo", &["network.shared_trunk=true", "network.gru=true", "network.chunk_len=10"]);
+}
+
 #[test]
 fn recurrent_mappo_solves_the_corridor() {
     check("mappo", &["network.gru=true", "network.chunk_len=10"]);

@@ -35,6 +35,15 @@ fn the_first_minibatch_recomputes_the_acting_log_probabilities() {
         &["network.gru=true", "network.chunk_len=10"],
         &["network.gru=true", "network.chunk_len=10", "network.shared_actor=false"],
         &["network.gru=true", "network.chunk_len=10", "fused=false"],
+        // One trunk and GRU for both heads: the acting pass gave the logits and the values.
+        &["algo=ippo", "network.shared_trunk=true", "network.gru=true", "network.chunk_len=10"],
+        &[
+            "algo=ippo",
+            "network.shared_trunk=true",
+            "network.gru=true",
+            "network.chunk_len=10",
+            "fused=false",
+        ],
     ] {
         let (kl, clipped) = first_update_kl(extra);
         assert!(kl.abs() < 1e-6, "{extra:?}: approx KL {kl} after acting with the same parameters");

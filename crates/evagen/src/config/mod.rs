@@ -377,6 +377,14 @@ mod tests {
         assert!(m.contains("`threads`") && m.contains("256"), "{m}");
         let m = msg(&["algo=eva-gen", "eva.msg_bits=17"]);
         assert!(m.contains("`eva.msg_bits`") && m.contains("0..=16"), "{m}");
+        // MAPPO's critic reads the global state, EVA-Gen's a latent: no trunk to share.
+        for algo in ["mappo", "eva-gen", "cmimc"] {
+            let m = msg(&[&format!("algo={algo}"), "network.shared_trunk=true"]);
+            assert!(m.contains("network.shared_trunk") && m.contains(algo), "{m}");
+        }
+        let m = msg(&["algo=ippo", "network.shared_trunk=true", "network.shared_critic=false"]);
+        assert!(m.contains("network.shared_critic must equal network.shared_actor"), "{m}");
+        assert!(resolve(&["algo=ippo", "network.shared_trunk=true"]).is_ok());
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use super::{Config, MAX_THREADS};
 use crate::bonus::BonusKind;
 use crate::error::Error;
-use crate::recipe::{ExtensionKind, Recipe};
+use crate::recipe::{CriticKind, ExtensionKind, Recipe};
 
 impl Config {
     /// Checks every range and name and builds the env once; the error names the key.
@@ -90,6 +90,26 @@ impl Config {
         }
         if self.bonus()? == BonusKind::Mace {
             self.mace.validate()?;
+        }
+        let net = &self.network;
+        if net.shared_trunk {
+            if recipe.critic != CriticKind::LocalObs || recipe.extension != ExtensionKind::Observation {
+                return Err(bad(
+                    "network.shared_trunk",
+                    true,
+                    &format!(
+                        "{} has no critic on the actor's own inputs to share a trunk with (ippo and mace have)",
+                        self.algo
+                    ),
+                ));
+            }
+            if net.shared_critic != net.shared_actor {
+                return Err(bad(
+                    "network.shared_trunk",
+                    true,
+                    "the critic shares the actor's trunk, so network.shared_critic must equal network.shared_actor",
+                ));
+            }
         }
         let chunk = if self.network.gru { self.network.chunk_len } else { 1 };
         if self.network.gru && !self.rollout_len.is_multiple_of(chunk) {

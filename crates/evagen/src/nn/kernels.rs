@@ -99,14 +99,19 @@ fn layer_product(
         static TRANSPOSED: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
     }
     TRANSPOSED.with_borrow_mut(|bt| {
-        bt.resize(k * n, 0.0);
-        for (j, row) in b[..n * k].chunks_exact(k).enumerate() {
-            for (p, &v) in row.iter().enumerate() {
-                bt[p * n + j] = v;
-            }
-        }
+        transpose_into(&b[..n * k], n, k, bt);
         narrow_gemm::product(m, k, n, a, a_t, bt, start, c);
     });
+}
+
+/// Writes the transpose `[cols × rows]` of the row-major `[rows × cols]` matrix `m` into `out`.
+pub fn transpose_into(m: &[f32], rows: usize, cols: usize, out: &mut Vec<f32>) {
+    out.resize(rows * cols, 0.0);
+    for (j, row) in m[..rows * cols].chunks_exact(cols).enumerate() {
+        for (p, &v) in row.iter().enumerate() {
+            out[p * rows + j] = v;
+        }
+    }
 }
 
 /// `y = x·w + b` over the rows of `x [R × in]`; `w [in × out]`, `b [out]`, `y [R × out]`.
@@ -126,16 +131,29 @@ pub fn dense_backward(
     db: &mut [f32],
     dx: Option<&mut [f32]>,
 ) {
+    dense_param_grads(x, dy, dw, db);
+    if let Some(dx) = dx {
+        let (output, rows) = (db.len(), dy.len() / db.len());
+        layer_product(rows, output, w.len() / output, dy, false, w, true, Start::Zero, dx);
+    }
+}
+
+/// The parameter part of [`dense_backward`]: `dw += xᵀ·dy`, `db += Σ dy`.
+pub fn dense_param_grads(x: &[f32], dy: &[f32], dw: &mut [f32], db: &mut [f32]) {
     let output = db.len();
-    let input = w.len() / output;
+    let input = dw.len() / output;
     let rows = dy.len() / output;
     layer_product(input, rows, output, x, true, dy, false, Start::C, dw);
     for row in dy.chunks_exact(output) {
         db.iter_mut().zip(row).for_each(|(d, g)| *d += g);
     }
-    if let Some(dx) = dx {
-        layer_product(rows, output, input, dy, false, w, true, Start::Zero, dx);
-    }
+}
+
+/// The input part of [`dense_backward`] from the weights' transpose `w_t [out × in]`, made
+/// once for many calls (a GRU's steps): `dx = dy·wᵀ` for `dy [R × out]`, the same arithmetic.
+pub fn dense_input_grad(dy: &[f32], w_t: &[f32], output: usize, dx: &mut [f32]) {
+    let (rows, input) = (dy.len() / output, w_t.len() / output);
+    layer_product(rows, output, input, dy, false, w_t, false, Start::Zero, dx);
 }
 
 /// What LayerNorm keeps for its backward pass: the normalised rows and 1/σ of each row.

@@ -74,6 +74,11 @@ pub struct NetConfig {
     /// One plain critic for all agents (its input carries the agent id) instead of one per
     /// agent (MACE's independent critics). EVA-Gen's latent critic is always shared.
     pub shared_critic: bool,
+    /// One trunk (dense layers and GRU) for the actor and the critic, each with its own linear
+    /// head on its features, as JaxMARL's IPPO-RNN `ActorCriticRNN` (less its per-head hidden
+    /// layer). Needs a critic on the actor's own inputs (ippo, mace) and
+    /// `shared_critic = shared_actor`.
+    pub shared_trunk: bool,
 }
 
 impl Default for NetConfig {
@@ -89,6 +94,7 @@ impl Default for NetConfig {
             chunk_len: 10,
             shared_actor: true,
             shared_critic: true,
+            shared_trunk: false,
         }
     }
 }
@@ -180,7 +186,7 @@ impl Dense {
     }
 
     /// Multiply-add FLOPs of one row through this layer: 2·in·out.
-    fn flops_per_row(&self) -> u64 {
+    pub fn flops_per_row(&self) -> u64 {
         let [_, input, output] = self.weight.val().dims();
         2 * (input * output) as u64
     }
@@ -346,8 +352,43 @@ impl Net {
     /// after the last step `[N, B, H]`.
     pub fn forward(&self, x: Tensor<3>, rec: Option<Recurrence>) -> (Tensor<3>, Option<Tensor<3>>) {
         let [n, rows, _] = x.dims();
+        let (features, h) = self.features(x, rec);
+        (self.apply(&self.head, features, n, rows), h)
+    }
+
+    /// [`Net::forward`] with a second head on the same features (a value head on a shared
+    /// trunk, see [`Net::second_head`]): both heads' outputs `[N, L·B, ·]` and the hidden state.
+    pub fn forward_with(
+        &self,
+        second: &Dense,
+        x: Tensor<3>,
+        rec: Option<Recurrence>,
+    ) -> (Tensor<3>, Tensor<3>, Option<Tensor<3>>) {
+        let [n, rows, _] = x.dims();
+        let (features, h) = self.features(x, rec);
+        (self.apply(&self.head, features.clone(), n, rows), self.apply(second, features, n, rows), h)
+    }
+
+    /// A head of `output` values with gain `gain` on this network's features (its groups and
+    /// width): a critic's value head on an actor's trunk.
+    pub fn second_head(&self, init: &mut Init<'_>, output: usize, gain: f32) -> Dense {
+        let [_, width, _] = self.head.weight.val().dims();
+        Dense::new(init, self.groups, width, output, gain)
+    }
+
+    /// `head` over group-major `features`, reshaped agent-major `[N, rows, out]`.
+    fn apply(&self, head: &Dense, features: Tensor<3>, n: usize, rows: usize) -> Tensor<3> {
+        let out = head.forward(features);
+        let width = out.dims()[2];
+        out.reshape([n, rows, width])
+    }
+
+    /// The features the head reads, group-major `[G, N·L·B/G, W]`, and the hidden state after
+    /// the last step (see [`Net::forward`]).
+    fn features(&self, x: Tensor<3>, rec: Option<Recurrence>) -> (Tensor<3>, Option<Tensor<3>>) {
+        let [n, rows, _] = x.dims();
         let features = self.trunk.forward(self.grouped(x));
-        let (features, h) = match (&self.gru, rec) {
+        match (&self.gru, rec) {
             (Some(gru), Some(rec)) => {
                 let width = features.dims()[2];
                 let features = features.reshape([n, rows, width]);
@@ -367,10 +408,7 @@ impl Net {
             }
             (Some(_), None) => panic!("a recurrent network needs its hidden state"),
             (None, _) => (features, None),
-        };
-        let out = self.head.forward(features);
-        let width = out.dims()[2];
-        (out.reshape([n, rows, width]), h)
+        }
     }
 }
 

@@ -1,6 +1,7 @@
 //! The PPO minibatch gradient without autodiff: the actor and the critic as [`FusedNet`]s (a
-//! plain critic is one net, EVA-Gen's V_ω(φ(s)) the chain encoder → head), the loss of
-//! [`super::loss_grad`], and the minibatch split by sequences over worker threads.
+//! plain critic is one net, EVA-Gen's V_ω(φ(s)) the chain encoder → head, a value head on the
+//! actor's trunk the actor's second head), the loss of [`super::loss_grad`], and the minibatch
+//! split by sequences over worker threads.
 //!
 //! A minibatch's units (sequences) are cut into `parts` contiguous pieces; each piece is
 //! gathered, run forward and backward by its own worker with its own buffers, and the
@@ -15,8 +16,8 @@ use rayon::prelude::*;
 use super::loss::LossCoefs;
 use super::loss_grad::{LossSums, PolicySamples, ValueSamples, policy_grad, value_grad};
 use super::{HostBatch, Rollout};
-use crate::nn::Net;
 use crate::nn::fused::{FusedNet, Sequence, Tape};
+use crate::nn::{Dense, Net};
 
 /// One worker's buffers.
 #[derive(Debug, Default)]
@@ -100,13 +101,24 @@ impl Worker {
             weights: &b.weights,
         };
         policy_grad(&samples, job.coefs, job.scale, &mut self.d_logits, &mut self.sums);
+        // A value head on the actor's trunk: its values came with the logits, and both heads'
+        // gradients go down the trunk together.
+        let shared = job.critic.is_empty();
+        if shared {
+            self.value_loss(job, true);
+        }
         let d_pass = job.input_grads.then_some(&mut self.d_pass);
-        job.actor.backward(&mut self.actor, &self.d_logits, &mut self.actor_grads, d_pass);
+        let d_values = shared.then_some(&self.d_values[..]);
+        job.actor.backward_both(&mut self.actor, &self.d_logits, d_values, &mut self.actor_grads, d_pass);
         if job.input_grads {
-            self.inputs.samples.extend_from_slice(&b.samples);
+            self.inputs.samples.extend_from_slice(&self.batch.samples);
             self.inputs.d_input.extend_from_slice(&self.d_pass);
         }
+        if shared {
+            return;
+        }
 
+        let b = &self.batch;
         let chain = job.critic.len();
         self.critic.resize_with(chain, Tape::default);
         for (k, net) in job.critic.iter().enumerate() {
@@ -119,16 +131,24 @@ impl Worker {
             });
             net.forward(x, n, seq, &mut rest[0]);
         }
-        let values = self.critic[chain - 1].output();
-        self.d_values.resize(values.len(), 0.0);
-        let samples =
-            ValueSamples { values, old_values: &b.old_values, targets: &b.targets, weights: &b.weights };
-        value_grad(&samples, job.coefs, job.scale, &mut self.d_values, &mut self.sums);
+        self.value_loss(job, false);
         for (k, net) in job.critic.iter().enumerate().rev() {
             let d_input = (k > 0).then_some(&mut self.d_next);
             net.backward(&mut self.critic[k], &self.d_values, &mut self.critic_grads[k], d_input);
             std::mem::swap(&mut self.d_values, &mut self.d_next);
         }
+    }
+
+    /// The value loss of the pass's values — the actor's second head's (`shared`) or the critic
+    /// chain's last outputs — into the sums, its gradient into `d_values`.
+    fn value_loss(&mut self, job: &Job<'_>, shared: bool) {
+        let b = &self.batch;
+        let values =
+            if shared { self.actor.second_output() } else { self.critic[job.critic.len() - 1].output() };
+        self.d_values.resize(values.len(), 0.0);
+        let samples =
+            ValueSamples { values, old_values: &b.old_values, targets: &b.targets, weights: &b.weights };
+        value_grad(&samples, job.coefs, job.scale, &mut self.d_values, &mut self.sums);
     }
 }
 
@@ -142,7 +162,8 @@ fn reset(v: &mut Vec<f32>, len: usize) {
 pub struct FusedLearner {
     /// The policy network.
     pub actor: FusedNet,
-    /// The value network: one net, or a chain whose outputs feed the next.
+    /// The value network: one net, or a chain whose outputs feed the next; none when the value
+    /// is the actor's second head.
     pub critic: Vec<FusedNet>,
     workers: Vec<Worker>,
     actor_grads: Vec<f32>,
@@ -154,11 +175,15 @@ pub struct FusedLearner {
 }
 
 impl FusedLearner {
-    /// Copies of `actor` and of the critic chain `critic`; minibatches are cut into `parts`
-    /// pieces.
-    pub fn new(actor: &Net, critic: &[&Net], parts: usize) -> FusedLearner {
+    /// Copies of `actor` and of the critic chain `critic`, or (with an empty chain) of the
+    /// `value_head` on the actor's trunk; minibatches are cut into `parts` pieces.
+    ///
+    /// # Panics
+    /// If there is neither a critic chain nor a value head, or both.
+    pub fn new(actor: &Net, value_head: Option<&Dense>, critic: &[&Net], parts: usize) -> FusedLearner {
+        assert_ne!(value_head.is_some(), !critic.is_empty(), "a value head or a critic chain");
         FusedLearner {
-            actor: FusedNet::of(actor),
+            actor: FusedNet::with_second(actor, value_head),
             critic: critic.iter().map(|c| FusedNet::of(c)).collect(),
             workers: (0..parts.max(1)).map(|_| Worker::default()).collect(),
             actor_grads: Vec::new(),
@@ -182,8 +207,19 @@ impl FusedLearner {
         self.actor.step(&mut self.actor_tape, x, agents, h)
     }
 
-    /// One step of the critic chain over agent-major rows (normalised values).
+    /// With a value head on the actor's trunk: the (normalised, agent-major) values of the last
+    /// [`Self::act`]'s rows, which the same pass computed.
+    pub fn acted_values(&self) -> Option<&[f32]> {
+        self.critic.is_empty().then(|| self.actor_tape.second_output())
+    }
+
+    /// One step of the critic chain (or of the actor's trunk and value head) over agent-major
+    /// rows (normalised values).
     pub fn value(&mut self, x: &[f32], agents: usize, h: Option<&[f32]>) -> (Vec<f32>, Option<Vec<f32>>) {
+        if self.critic.is_empty() {
+            let (_, h) = self.actor.step(&mut self.critic_tape, x, agents, h);
+            return (self.critic_tape.second_output().to_vec(), h);
+        }
         let (mut out, mut h_out) = (x.to_vec(), None);
         for net in &self.critic {
             (out, h_out) = net.step(&mut self.critic_tape, &out, agents, h.filter(|_| net.hidden() > 0));
@@ -191,9 +227,10 @@ impl FusedLearner {
         (out, h_out)
     }
 
-    /// Copies the current parameters of `actor` and of the critic chain in.
-    pub fn refresh(&mut self, actor: &Net, critic: &[&Net]) {
-        self.actor.refresh(actor);
+    /// Copies the current parameters of `actor` (with its `value_head`) and of the critic chain
+    /// in.
+    pub fn refresh(&mut self, actor: &Net, value_head: Option<&Dense>, critic: &[&Net]) {
+        self.actor.refresh_with(actor, value_head);
         self.critic.iter_mut().zip(critic).for_each(|(f, c)| f.refresh(c));
     }
 
@@ -311,11 +348,21 @@ mod tests {
         r
     }
 
+    /// The critic of a gradient test.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Shape {
+        /// One net on the critic input.
+        Plain,
+        /// Two nets, the first's outputs feeding the second (EVA-Gen's encoder → head).
+        Chain,
+        /// A value head on the actor's trunk.
+        Head,
+    }
+
     /// The fused learner's gradient (cut into `parts`) equals burn's autodiff of the same
     /// minibatch, parameter by parameter and with respect to every actor input, and so do the
-    /// loss means. With `chain` the critic is
-    /// two nets, the first's outputs feeding the second (EVA-Gen's encoder → head).
-    fn matches_autodiff(c: NetConfig, chain: bool, parts: usize, rows_per_pass: usize) {
+    /// loss means, for a critic of `shape`.
+    fn matches_autodiff(c: NetConfig, shape: Shape, parts: usize, rows_per_pass: usize) {
         let hidden = if c.gru { c.hidden } else { 0 };
         let dims = Dims { steps: 8, envs: 3, agents: 2, actor_in: 4, critic_in: 5, actions: 3, hidden };
         let mut rng = EnvRng::seed_from_u64(17);
@@ -324,12 +371,15 @@ mod tests {
         let mut init = Init::new(&mut rng, &device);
         let groups = |shared: bool| if shared { 1 } else { 2 };
         let actor = Net::new(&mut init, groups(c.shared_actor), 4, 3, 0.01, &c);
-        let critic: Vec<Net> = if chain {
-            let head = NetConfig { input_norm: false, layers: 1, ..c.clone() };
-            vec![Net::new(&mut init, 1, 5, 3, 1.0, &c), Net::new(&mut init, 1, 3, 1, 1.0, &head)]
-        } else {
-            vec![Net::new(&mut init, groups(c.shared_critic), 5, 1, 1.0, &c)]
+        let critic: Vec<Net> = match shape {
+            Shape::Chain => {
+                let head = NetConfig { input_norm: false, layers: 1, ..c.clone() };
+                vec![Net::new(&mut init, 1, 5, 3, 1.0, &c), Net::new(&mut init, 1, 3, 1, 1.0, &head)]
+            }
+            Shape::Plain => vec![Net::new(&mut init, groups(c.shared_critic), 5, 1, 1.0, &c)],
+            Shape::Head => Vec::new(),
         };
+        let value_head = (shape == Shape::Head).then(|| actor.second_head(&mut init, 1, 1.0));
         let values: Vec<f32> = (0..dims.samples()).map(|k| (k % 5) as f32 * 0.3 - 0.6).collect();
         let targets: Vec<f32> = (0..dims.samples()).map(|k| (k % 9) as f32 * 2.0 - 8.0).collect();
         let len = if c.gru { 4 } else { 1 };
@@ -344,8 +394,9 @@ mod tests {
             entropy_coef: 0.05,
         };
 
-        let mut fused = FusedLearner::new(&actor, &critic.iter().collect::<Vec<_>>(), parts)
-            .with_rows_per_pass(rows_per_pass);
+        let mut fused =
+            FusedLearner::new(&actor, value_head.as_ref(), &critic.iter().collect::<Vec<_>>(), parts)
+                .with_rows_per_pass(rows_per_pass);
         let (sums, samples) = fused.gradients(&r, &units, len, &values, &targets, &coefs, true);
         let mut got = GradientsParams::new();
         fused.clip_and_register(f32::INFINITY, &Device::flex(), &mut got);
@@ -356,11 +407,20 @@ mod tests {
             Some((a, c)) => (Some(a.clone()), Some(c.clone())),
             None => (None, None),
         };
-        let (logits, _) = actor.forward(mb.actor_in.clone(), actor_rec);
-        let (mut v, _) = critic[0].forward(mb.critic_in.clone(), critic_rec);
-        if chain {
-            v = critic[1].forward(v, None).0;
-        }
+        let (logits, v) = match &value_head {
+            Some(head) => {
+                let (logits, v, _) = actor.forward_with(head, mb.actor_in.clone(), actor_rec);
+                (logits, v)
+            }
+            None => {
+                let (logits, _) = actor.forward(mb.actor_in.clone(), actor_rec);
+                let mut v = critic[0].forward(mb.critic_in.clone(), critic_rec).0;
+                if shape == Shape::Chain {
+                    v = critic[1].forward(v, None).0;
+                }
+                (logits, v)
+            }
+        };
         let terms = mb.loss(logits, v, &coefs);
         let total = terms.total.clone().into_scalar::<f32>();
         let mut want = terms.total.backward();
@@ -382,9 +442,15 @@ mod tests {
                 );
             }
         }
-        for net in std::iter::once(&actor).chain(&critic) {
-            let want = GradientsParams::from_module(&mut want, net);
-            for id in list_param_ids(net) {
+        let mut modules: Vec<_> = std::iter::once(&actor)
+            .chain(&critic)
+            .map(|net| (GradientsParams::from_module(&mut want, net), list_param_ids(net)))
+            .collect();
+        if let Some(head) = &value_head {
+            modules.push((GradientsParams::from_module(&mut want, head), list_param_ids(head)));
+        }
+        for (want, ids) in modules {
+            for id in ids {
                 let read = |g: &GradientsParams| -> Vec<f32> {
                     g.get::<3>(id).unwrap().into_data().try_into_vec().unwrap()
                 };
@@ -402,7 +468,7 @@ mod tests {
     fn per_agent_mlp_gradient_equals_autodiff_in_two_parts() {
         matches_autodiff(
             NetConfig { hidden: 8, shared_actor: false, ..NetConfig::default() },
-            false,
+            Shape::Plain,
             2,
             ROWS_PER_PASS,
         );
@@ -411,10 +477,10 @@ mod tests {
     #[test]
     fn shared_gru_gradient_equals_autodiff_over_chunks_with_resets() {
         let c = NetConfig { hidden: 8, gru: true, activation: Activation::Tanh, ..NetConfig::default() };
-        matches_autodiff(c.clone(), false, 1, ROWS_PER_PASS);
+        matches_autodiff(c.clone(), Shape::Plain, 1, ROWS_PER_PASS);
         // Two sequences of 2 agents × 4 steps per pass: three passes in one piece.
-        matches_autodiff(c.clone(), false, 1, 16);
-        matches_autodiff(c, false, 3, ROWS_PER_PASS);
+        matches_autodiff(c.clone(), Shape::Plain, 1, 16);
+        matches_autodiff(c, Shape::Plain, 3, ROWS_PER_PASS);
     }
 
     #[test]
@@ -430,11 +496,21 @@ mod tests {
             shared_critic: false,
             ..NetConfig::default()
         };
-        matches_autodiff(c, false, 2, ROWS_PER_PASS);
+        matches_autodiff(c, Shape::Plain, 2, ROWS_PER_PASS);
     }
 
     #[test]
     fn critic_chain_gradient_equals_autodiff() {
-        matches_autodiff(NetConfig { hidden: 8, ..NetConfig::default() }, true, 2, 4);
+        matches_autodiff(NetConfig { hidden: 8, ..NetConfig::default() }, Shape::Chain, 2, 4);
+    }
+
+    /// JaxMARL's IPPO-RNN layout: one trunk and GRU, the policy and value heads on its features;
+    /// both losses' gradients reach the trunk (and per-agent groups, and several passes).
+    #[test]
+    fn shared_trunk_gradient_equals_autodiff() {
+        let c = NetConfig { hidden: 8, gru: true, layers: 1, shared_trunk: true, ..NetConfig::default() };
+        matches_autodiff(c.clone(), Shape::Head, 2, ROWS_PER_PASS);
+        matches_autodiff(NetConfig { shared_actor: false, ..c.clone() }, Shape::Head, 1, 16);
+        matches_autodiff(NetConfig { gru: false, ..c }, Shape::Head, 2, 4);
     }
 }

@@ -214,8 +214,9 @@ impl Trainer {
         };
         debug_assert_eq!(ext.actor_dim(), actor_in);
         // The fused loss has no auxiliary term.
-        let fused = (config.fused && config.device == "flex" && !ext.has_aux_loss())
-            .then(|| FusedLearner::new(&model.actor, &model.critic.nets(), config.threads));
+        let fused = (config.fused && config.device == "flex" && !ext.has_aux_loss()).then(|| {
+            FusedLearner::new(&model.actor, model.critic.value_head(), &model.critic.nets(), config.threads)
+        });
         if fused.is_some() {
             ext.enable_fused();
         }
@@ -395,7 +396,7 @@ impl Trainer {
     /// Copies the model's parameters into the fused path (after they changed).
     fn refresh_fused(&mut self) {
         if let Some(f) = &mut self.fused {
-            f.refresh(&self.model.actor, &self.model.critic.nets());
+            f.refresh(&self.model.actor, self.model.critic.value_head(), &self.model.critic.nets());
         }
     }
 }

@@ -8,7 +8,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use super::{Timing, Trainer};
 use crate::components::CriticInput;
 use crate::envs::{EnvSpec, EpisodeMetrics, FinishedEpisode};
-use crate::model::Critic;
+use crate::model::ActorCritic;
 use crate::nn::Net;
 use crate::nn::Recurrence;
 use crate::ppo::Rollout;
@@ -124,7 +124,7 @@ impl Trainer {
     /// Values (de-normalised) of the critic inputs `[E × N × Fc]` under GRU state `h`.
     pub(super) fn values(
         &mut self,
-        net: &Critic,
+        model: &ActorCritic,
         critic_in: &[f32],
         h: Option<&[f32]>,
     ) -> (Vec<f32>, Option<Vec<f32>>) {
@@ -132,14 +132,19 @@ impl Trainer {
         let x = transpose(critic_in, d.envs, d.agents, d.critic_in);
         let (v, h) = match &mut self.fused {
             Some(f) => f.value(&x, d.agents, h),
-            None => infer(|x, r| net.forward(x, r), &self.device, x, d.agents, d.critic_in, h),
+            None => infer(|x, r| model.values(x, r), &self.device, x, d.agents, d.critic_in, h),
         };
-        let v = transpose(&v, d.agents, d.envs, 1);
-        let v = match &self.value_norm {
+        (self.env_major_values(&v), h)
+    }
+
+    /// Agent-major normalised values `[N × E]` as env-major de-normalised ones.
+    fn env_major_values(&self, v: &[f32]) -> Vec<f32> {
+        let d = self.rollout.dims;
+        let v = transpose(v, d.agents, d.envs, 1);
+        match &self.value_norm {
             Some(vn) => v.into_iter().map(|x| vn.denormalize(x)).collect(),
             None => v,
-        };
-        (v, h)
+        }
     }
 
     /// Collects one rollout; returns the episodes that ended during it.
@@ -182,9 +187,17 @@ impl Trainer {
             // The states are replaced by the step's new ones below, so they can be moved out.
             let h = recurrent.then(|| std::mem::take(&mut self.actor_h));
             let (logits, actor_h) = self.actor_logits(&model.actor, x, h.as_deref());
-            let critic_in = self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in].to_vec();
-            let critic_h = recurrent.then(|| std::mem::take(&mut self.critic_h));
-            let (values, critic_h) = self.values(&model.critic, &critic_in, critic_h.as_deref());
+            // A value head on the actor's trunk read the actor's features in the same pass.
+            let shared = self.fused.as_ref().and_then(|f| f.acted_values()).map(|v| self.env_major_values(v));
+            let (values, critic_h) = match shared {
+                Some(values) => (values, actor_h.clone()),
+                None => {
+                    let critic_in = &self.rollout.critic_in[s * d.critic_in..(s + per_step) * d.critic_in];
+                    let critic_in = critic_in.to_vec();
+                    let critic_h = recurrent.then(|| std::mem::take(&mut self.critic_h));
+                    self.values(&model, &critic_in, critic_h.as_deref())
+                }
+            };
             let Rollout { avail, actions, log_probs, .. } = &mut self.rollout;
             let (rng, step_actions) = (&mut self.rng, &mut self.scratch.actions);
             each_policy(&logits, &avail[s * a..(s + per_step) * a], n, a, |k, logp| {
@@ -218,7 +231,7 @@ impl Trainer {
                     &mut critic_final,
                 );
                 let h = critic_h.clone();
-                let (boot, _) = self.values(&model.critic, &critic_final, h.as_deref());
+                let (boot, _) = self.values(&model, &critic_final, h.as_deref());
                 self.rollout.bootstrap[s..s + per_step].copy_from_slice(&boot);
             }
             for e in 0..e_count {
@@ -241,7 +254,7 @@ impl Trainer {
             reset_hidden(&mut self.critic_h, &self.starts, d.hidden);
         }
         let h = recurrent.then(|| self.critic_h.clone());
-        let (last, _) = self.values(&model.critic, &last_in, h.as_deref());
+        let (last, _) = self.values(&model, &last_in, h.as_deref());
         self.rollout.last_values.copy_from_slice(&last);
         self.env_steps += (d.steps * e_count) as u64;
         ended

@@ -2,7 +2,10 @@
 //! hidden projection and the gate kernel; backpropagation through time in reverse.
 
 use super::{DenseAt, FusedNet, NormAt, Sequence, Tape, pair_mut, scratch, sized};
-use crate::nn::kernels::{NormTape, dense_backward, dense_forward, gru_carry, gru_gates, gru_gates_backward};
+use crate::nn::kernels::{
+    NormTape, dense_forward, dense_input_grad, dense_param_grads, gru_carry, gru_gates, gru_gates_backward,
+    transpose_into,
+};
 
 /// The GRU's two projections and its output norm.
 #[derive(Debug, Clone, Copy)]
@@ -44,6 +47,8 @@ pub(super) struct GruScratch {
     pub(super) through: Vec<f32>,
     /// Gradient flowing into the previous step's output state, `[B × H]`.
     pub(super) carry: Vec<f32>,
+    /// The hidden projection's weights transposed, `[3H × H]`, once per group and pass.
+    pub(super) hidden_t: Vec<f32>,
 }
 
 impl FusedNet {
@@ -123,6 +128,9 @@ impl FusedNet {
         sized(&mut s.through, b * h);
         for i in 0..agents {
             let g = i * self.groups / agents;
+            if i == 0 || g != (i - 1) * self.groups / agents {
+                transpose_into(&self.params[at.hidden.w(g)], h, 3 * h, &mut s.hidden_t);
+            }
             sized(&mut s.carry, b * h).fill(0.0);
             for l in (0..len).rev() {
                 let r0 = (i * len + l) * b;
@@ -139,14 +147,9 @@ impl FusedNet {
                     &mut s.direct,
                 );
                 let (dw, dbias) = pair_mut(grads, at.hidden.w(g), at.hidden.b(g));
-                dense_backward(
-                    &t.h_in[r0 * h..(r0 + b) * h],
-                    &self.params[at.hidden.w(g)],
-                    &s.d_gh[r0 * 3 * h..(r0 + b) * 3 * h],
-                    dw,
-                    dbias,
-                    Some(&mut s.through),
-                );
+                let d_gh = &s.d_gh[r0 * 3 * h..(r0 + b) * 3 * h];
+                dense_param_grads(&t.h_in[r0 * h..(r0 + b) * h], d_gh, dw, dbias);
+                dense_input_grad(d_gh, &s.hidden_t, 3 * h, &mut s.through);
                 gru_carry(&s.direct, &s.through, &t.keep[r0..r0 + b], &mut s.carry);
             }
         }

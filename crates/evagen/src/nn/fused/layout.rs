@@ -93,6 +93,12 @@ pub(super) fn pair_mut(v: &mut [f32], first: Range<usize>, second: Range<usize>)
 impl FusedNet {
     /// The parameters of `net`, copied.
     pub fn of(net: &Net) -> FusedNet {
+        FusedNet::with_second(net, None)
+    }
+
+    /// The parameters of `net` and of a `second` head on its features (see
+    /// [`Net::second_head`]), copied.
+    pub fn with_second(net: &Net, second: Option<&Dense>) -> FusedNet {
         let mut b = Builder::default();
         let input_norm = net.trunk.input_norm.as_ref().map(|n| b.norm(n));
         let layers = net.trunk.layers.iter().map(|d| b.dense(d)).collect();
@@ -103,6 +109,7 @@ impl FusedNet {
             norm: b.norm(&g.norm),
         });
         let head = b.dense(&net.head);
+        let second = second.map(|d| b.dense(d));
         FusedNet {
             params: b.params,
             slots: b.slots,
@@ -113,12 +120,18 @@ impl FusedNet {
             norms,
             gru,
             head,
+            second,
         }
     }
 
     /// Copies `net`'s current parameter values in (after an optimizer step).
     pub fn refresh(&mut self, net: &Net) {
-        self.params = FusedNet::of(net).params;
+        self.refresh_with(net, None);
+    }
+
+    /// Copies the current parameter values of `net` and of its `second` head in.
+    pub fn refresh_with(&mut self, net: &Net, second: Option<&Dense>) {
+        self.params = FusedNet::with_second(net, second).params;
     }
 
     /// Number of parameters (the length of a gradient vector).

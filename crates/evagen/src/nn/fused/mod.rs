@@ -35,6 +35,8 @@ pub struct FusedNet {
     norms: Vec<NormAt>,
     gru: Option<GruAt>,
     head: DenseAt,
+    /// A second head on the same features (a value head on a shared trunk).
+    second: Option<DenseAt>,
 }
 
 impl FusedNet {
@@ -107,19 +109,29 @@ impl FusedNet {
                 None => layer.norm = None,
             }
         }
-        let mut out = std::mem::take(&mut tape.out);
         if let Some(gru) = &self.gru {
             let seq = seq.expect("a recurrent network needs its hidden state");
             tape.len = seq.len;
             let mut g = std::mem::take(&mut tape.gru);
             self.gru_forward(gru, self.trunk_out(tape), agents, seq, &mut g);
             tape.gru = g;
-            self.dense(&self.head, &tape.gru.norm.out, sized(&mut out, rows * self.head.output));
         } else {
             tape.len = 1;
-            self.dense(&self.head, self.trunk_out(tape), sized(&mut out, rows * self.head.output));
         }
-        tape.out = out;
+        let (mut out, mut second) = (std::mem::take(&mut tape.out), std::mem::take(&mut tape.second));
+        let features = self.features(tape);
+        self.dense(&self.head, features, sized(&mut out, rows * self.head.output));
+        match &self.second {
+            Some(s) => self.dense(s, features, sized(&mut second, rows * s.output)),
+            None => second.clear(),
+        }
+        (tape.out, tape.second) = (out, second);
+    }
+
+    /// The features the heads read in the tape's last forward pass: the GRU's (normalised)
+    /// output, or the trunk's.
+    fn features<'t>(&self, tape: &'t Tape) -> &'t [f32] {
+        if self.gru.is_some() { &tape.gru.norm.out } else { self.trunk_out(tape) }
     }
 
     /// The trunk's output of the tape's last forward pass.
@@ -172,12 +184,37 @@ impl FusedNet {
         grads: &mut [f32],
         d_input: Option<&mut Vec<f32>>,
     ) {
+        self.backward_both(tape, d_out, None, grads, d_input);
+    }
+
+    /// [`FusedNet::backward`] of a net with a second head, whose outputs' gradient is
+    /// `d_second` `[rows × out₂]`: both heads' gradients flow into the shared features.
+    ///
+    /// # Panics
+    /// If `d_second` is given to a net without a second head, or not to one with it.
+    pub fn backward_both(
+        &self,
+        tape: &mut Tape,
+        d_out: &[f32],
+        d_second: Option<&[f32]>,
+        grads: &mut [f32],
+        d_input: Option<&mut Vec<f32>>,
+    ) {
         assert_eq!(grads.len(), self.params.len(), "gradient layout");
         let rows = d_out.len() / self.head.output;
         let mut da = std::mem::take(&mut tape.grad_a);
         let mut db = std::mem::take(&mut tape.grad_b);
-        let head_in = if self.gru.is_some() { &tape.gru.norm.out } else { self.trunk_out(tape) };
-        self.dense_back(&self.head, head_in, d_out, grads, Some(scratch(&mut da, rows * self.head.input)));
+        let head_in = self.features(tape);
+        let width = rows * self.head.input;
+        self.dense_back(&self.head, head_in, d_out, grads, Some(scratch(&mut da, width)));
+        match (&self.second, d_second) {
+            (Some(s), Some(d)) => {
+                self.dense_back(s, head_in, d, grads, Some(scratch(&mut db, width)));
+                da[..width].iter_mut().zip(&db[..width]).for_each(|(a, b)| *a += b);
+            }
+            (None, None) => {}
+            _ => panic!("a second head's gradient goes with a net that has one"),
+        }
         if let Some(gru) = &self.gru {
             let mut scratch = std::mem::take(&mut tape.gru_scratch);
             self.gru_backward(gru, tape, &mut scratch, &mut da, &mut db, grads);

@@ -40,6 +40,8 @@ pub struct Tape {
     pub(super) layers: Vec<LayerTape>,
     pub(super) gru: GruTape,
     pub(super) out: Vec<f32>,
+    /// The second head's outputs (a value head on the trunk), if the net has one.
+    pub(super) second: Vec<f32>,
     pub(super) grad_a: Vec<f32>,
     pub(super) grad_b: Vec<f32>,
     pub(super) gru_scratch: GruScratch,
@@ -49,6 +51,11 @@ impl Tape {
     /// The network's outputs of the last forward pass, `[rows × out]`.
     pub fn output(&self) -> &[f32] {
         &self.out
+    }
+
+    /// The second head's outputs of the last forward pass, `[rows × out₂]` (empty without one).
+    pub fn second_output(&self) -> &[f32] {
+        &self.second
     }
 }
 
