@@ -7,7 +7,7 @@
 # (`-` where the binary does not report a field; a binary from before the time split reports
 # only env-steps/s). Summarise with scripts/throughput_table.sh.
 # Usage: scripts/training_throughput.sh BEFORE_BIN AFTER_BIN [REPEATS [WORKLOAD_REGEX]] > runs.tsv
-# (WORKLOAD_REGEX keeps the workloads whose name matches: mlp, ippo-mlp, gru, gud.)
+# (WORKLOAD_REGEX keeps the workloads whose name matches: mlp, ippo-mlp, gru, gud, ippo-rnn.)
 set -euo pipefail
 before=$1
 after=$2
@@ -18,6 +18,14 @@ mlp="--env pass/CRB --algo mappo"
 # MACE's GRU settings (issue: IPPO, tanh, GRU 64, 10 epochs, 1 minibatch, chunk 10, T = 300).
 gru="--env pass/mace --algo ippo --set network.gru=true --set network.activation=tanh --set ppo.epochs=10"
 gru+=" --set rollout_len=300 --set ppo.lr=7e-4 --set ppo.gae_lambda=0.97 --set ppo.entropy_coef=0.05"
+
+# JaxMARL's IPPO-RNN settings on 3m (configs/jaxmarl_ippo_rnn.toml) as keys every binary
+# reads, with two networks: no network.shared_trunk.
+ippo_rnn="--env 3m/dense --algo ippo --set n_envs=128 --set rollout_len=128 --set ppo.lr=0.004"
+ippo_rnn+=" --set ppo.clip=0.05 --set ppo.epochs=4 --set ppo.minibatches=4 --set ppo.value_coef=0.5"
+ippo_rnn+=" --set ppo.value_loss=mse --set ppo.max_grad_norm=0.25 --set ppo.value_norm=false --set network.hidden=128"
+ippo_rnn+=" --set network.layers=1 --set network.layer_norm=false --set network.input_norm=false"
+ippo_rnn+=" --set network.gru=true --set network.chunk_len=128"
 
 workloads=()
 for threads in 1 2; do
@@ -33,6 +41,7 @@ for threads in 1 2; do
   for algo in mappo eva-gen eva-gen-wo-bf eva-gen-wo-cib eva-gen-wo-rsr; do
     workloads+=("gud|3|--env pass/GUD --algo $algo --set n_envs=32 --set threads=$threads")
   done
+  workloads+=("ippo-rnn|2|$ippo_rnn --set threads=$threads")
 done
 
 field() { # field NAME JSON: a top-level or timing number of a pretty-printed report, or `-`.
