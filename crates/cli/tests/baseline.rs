@@ -44,5 +44,9 @@ fn env_options_apply_to_the_envs_that_read_them_and_are_refused_elsewhere() {
 
     let out = baseline(&["urban/base", "--episodes", "1", "--set", "combat.enemy_ai=retarget"]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("only combat envs read it"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("only combat envs read it, and urban/base is not one"),
+        "{err}"
+    );
+    assert!(!err.contains("mappo"), "a command without a run names no algorithm: {err}");
 }

@@ -60,15 +60,17 @@ impl Config {
         for change in base.differences(self) {
             let key = change.split(':').next().unwrap_or_default();
             if unread_key(key) {
+                let table = key.split('.').next().unwrap_or_default();
+                // Env options depend on the env alone (commands without a run read them too).
+                let this = if table == "combat" {
+                    format!("{} is not one", self.env)
+                } else {
+                    format!("this run is {} on {}", self.algo, self.env)
+                };
                 return Err(Error::InvalidValue {
                     key: key.into(),
                     value: change.rsplit(" → ").next().unwrap_or_default().into(),
-                    reason: format!(
-                        "only {} read it, and this run is {} on {}: it would be ignored",
-                        reader(key.split('.').next().unwrap_or_default()),
-                        self.algo,
-                        self.env
-                    ),
+                    reason: format!("only {} read it, and {this}: it would be ignored", reader(table)),
                 });
             }
         }
