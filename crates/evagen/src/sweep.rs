@@ -377,9 +377,13 @@ pub struct SlurmOptions {
 mod tests {
     use super::*;
 
-    /// A config file of one key, `ppo.epochs = 3`, for the combat runs.
+    /// A config file of one key, `ppo.epochs = 3`, for the combat runs: a file of its own per
+    /// call, since tests running in parallel would otherwise read one while another rewrites it.
     fn combat_file() -> PathBuf {
-        let path = std::env::temp_dir().join(format!("evagen-sweep-{}-combat.toml", std::process::id()));
+        static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let name = format!("evagen-sweep-{}-{call}-combat.toml", std::process::id());
+        let path = std::env::temp_dir().join(name);
         std::fs::write(&path, "[ppo]\nepochs = 3\n").unwrap();
         path
     }
