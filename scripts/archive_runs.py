@@ -13,8 +13,9 @@ The README names the command that wrote the files as anyone can rerun it: the re
 the run's build commit (`meta.json` `build_commit`) at `target/release/evagen`, and every resume.
 DOC is the results file that summarises the runs. Summaries written before the runner recorded
 their provenance get `command`, `build_commit` (of the process that finished the run, from
-`meta.json`) and `budget_env_steps` (from `config.toml`) added, and older `eval.csv` files their first line
-`# written by: COMMAND (evagen build COMMIT)`, as the runner now writes them.
+`meta.json`) and `budget_env_steps` (from `config.toml`) added, and older `eval.csv`,
+`eval_episodes.csv` and `perf.csv` files their first line `# written by: COMMAND (evagen build
+COMMIT)`, as the runner now writes them.
 """
 import gzip
 import json
@@ -83,22 +84,24 @@ def backfill_summary(run, meta):
         json.dump(summary, f, indent=2)
 
 
-def backfill_eval_csv(run, meta):
-    """Puts the provenance line the runner now writes first in an older `eval.csv` (with the
-    resumes, which the runner leaves to `meta.json`)."""
-    path = os.path.join(run, "eval.csv")
-    text = open(path).read()
-    if text.startswith("#"):
-        return
+def backfill_provenance(run, meta):
+    """Puts the provenance line the runner now writes first in an older run's `eval.csv`,
+    `eval_episodes.csv` and `perf.csv` (with the resumes, which the runner leaves to `meta.json`)."""
     by = lambda m: f"{m['command']} (evagen build {m.get('build_commit') or meta['build_commit']})"
     line = "# written by: " + by(meta) + "".join("; resumed by: " + by(r) for r in meta.get("resumes", []))
-    open(path, "w").write(line + "\n" + text)
+    for name in ["eval.csv", "eval_episodes.csv", "perf.csv"]:
+        path = os.path.join(run, name)
+        if not os.path.exists(path):
+            continue
+        text = open(path).read()
+        if not text.startswith("#"):
+            open(path, "w").write(line + "\n" + text)
 
 
 def readme(run, rel, doc):
     meta = json.load(open(os.path.join(run, "meta.json")))
     backfill_summary(run, meta)
-    backfill_eval_csv(run, meta)
+    backfill_provenance(run, meta)
     commit = meta["build_commit"][:7]
     root = os.path.normpath(os.path.join(run, *[".."] * 4))  # <root>/<task>/<preset>/<label>/seed<k>
     files = [f for f in FILES + ["train.csv.gz"] if os.path.exists(os.path.join(run, f))]
@@ -153,7 +156,7 @@ def main(argv):
         for run in runs("results/raw"):
             meta = json.load(open(os.path.join(run, "meta.json")))
             backfill_summary(run, meta)
-            backfill_eval_csv(run, meta)
+            backfill_provenance(run, meta)
             old = open(os.path.join(run, "README.md")).read() if os.path.exists(os.path.join(run, "README.md")) else ""
             named = re.search(r"Summarised in `([^`]+)`", old)
             if named:  # a README this script wrote (hand-written ones are left as they are)

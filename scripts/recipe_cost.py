@@ -24,7 +24,7 @@ def run_cost(run: Path):
     meta = json.loads((run / "meta.json").read_text()) if (run / "meta.json").exists() else {}
     if meta.get("resumes"):
         return None  # perf/sps restarts at every resume: only single-process runs are read
-    rows = list(csv.DictReader((run / "perf.csv").open()))
+    rows = list(csv.DictReader(line for line in (run / "perf.csv").open() if not line.startswith("#")))
     costs, rollout, update = [], [], []
     prev_steps, prev_elapsed = 0, 0.0
     for r in rows:

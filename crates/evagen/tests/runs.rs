@@ -73,6 +73,11 @@ fn same_seed_gives_identical_logs_and_resume_after_a_kill_continues_exactly() {
     let eval = read(&ra.dir.join("eval.csv"));
     assert_eq!(eval.lines().count(), 6, "provenance, header, evals at 0, 200, 400, 600");
     assert!(eval.starts_with("# written by: test (evagen build "), "{eval}");
+    for f in ["eval_episodes.csv", "perf.csv"] {
+        let text = read(&ra.dir.join(f));
+        assert!(text.starts_with("# written by: test (evagen build "), "{f}: {text}");
+        assert!(text.lines().nth(1).is_some_and(|h| h.starts_with("env_steps,")), "{f}: {text}");
+    }
     let meta: serde_json::Value = serde_json::from_str(&read(&ra.dir.join("meta.json"))).unwrap();
     assert_eq!(meta["command"], "test");
     assert!(meta["end_unix"].as_f64().is_some());

@@ -58,7 +58,8 @@ fn metrics_object(names: &[(&str, &str)], values: &[Vec<f64>]) -> Map<String, Va
 fn per_episode(dir: &Path, names: &[(&str, &str)]) -> Result<Option<BTreeMap<u64, Vec<Vec<f64>>>>> {
     let path = dir.join("eval_episodes.csv");
     let Ok(text) = std::fs::read_to_string(&path) else { return Ok(None) };
-    let mut lines = text.lines().enumerate();
+    // The provenance line (`# written by: …`) is not data.
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.starts_with('#'));
     let header: Vec<&str> = lines.next().map(|(_, h)| h.split(',').collect()).unwrap_or_default();
     let col = |name: &str| {
         header

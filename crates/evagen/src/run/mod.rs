@@ -5,7 +5,8 @@
 //! `meta.json` (commit, crate version, command, machine, start/end, resumptions),
 //! `train.csv` (one row per iteration; identical for identical seeds), `perf.csv` (wall-clock
 //! throughput per iteration, which is not reproducible and so kept apart), `eval.csv`,
-//! `eval_episodes.csv` (every evaluation episode: its seed, success, return, length and metrics),
+//! `eval_episodes.csv` (every evaluation episode: its seed, success, return, length and metrics;
+//! the three begin with a `# written by:` line naming the command and build),
 //! `metrics.jsonl` (the rows of train.csv and eval.csv as JSON lines),
 //! `checkpoints/step<env_steps>.ckpt` and `summary.json`.
 
@@ -213,13 +214,15 @@ pub fn train(
     write_json(&dir.join("meta.json"), &new_meta(&opts.command))?;
     let metrics = trainer.metric_names();
     append_row(&dir.join("train.csv"), &train_header(metrics, trainer.extension_columns()))?;
-    append_row(&dir.join("eval.csv"), &[written_by(&opts.command)])?;
-    append_row(&dir.join("eval.csv"), &eval_header(metrics))?;
-    append_row(&dir.join("eval_episodes.csv"), &episodes_header(metrics))?;
-    append_row(
-        &dir.join("perf.csv"),
-        &["env_steps", "perf/sps", "perf/rollout_s", "perf/update_s"].map(String::from),
-    )?;
+    let perf_header = ["env_steps", "perf/sps", "perf/rollout_s", "perf/update_s"].map(String::from);
+    for (name, header) in [
+        ("eval.csv", eval_header(metrics)),
+        ("eval_episodes.csv", episodes_header(metrics)),
+        ("perf.csv", perf_header.into()),
+    ] {
+        append_row(&dir.join(name), &[written_by(&opts.command)])?;
+        append_row(&dir.join(name), &header)?;
+    }
     drive(trainer, dir, opts, observer, lock)
 }
 

@@ -64,7 +64,8 @@ pub(super) fn new_meta(command: &str) -> Value {
     })
 }
 
-/// The first line of a run's `eval.csv`: the command and build that wrote it.
+/// The first line of a run's `eval.csv`, `eval_episodes.csv` and `perf.csv`: the command and
+/// build that wrote it.
 pub(super) fn written_by(command: &str) -> String {
     format!("# written by: {command} (evagen build {})", build_commit().unwrap_or("unknown"))
 }
