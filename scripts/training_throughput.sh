@@ -7,7 +7,8 @@
 # (`-` where the binary does not report a field; a binary from before the time split reports
 # only env-steps/s). Summarise with scripts/throughput_table.sh.
 # Usage: scripts/training_throughput.sh BEFORE_BIN AFTER_BIN [REPEATS [WORKLOAD_REGEX]] > runs.tsv
-# (WORKLOAD_REGEX keeps the workloads whose name matches: mlp, ippo-mlp, gru, gud, ippo-rnn.)
+# (WORKLOAD_REGEX keeps the workloads whose name matches: mlp, ippo-mlp, gru, gud, ippo-rnn, mace.)
+# Run it from the repository root (the mace workload reads configs/mace.toml).
 set -euo pipefail
 before=$1
 after=$2
@@ -42,6 +43,8 @@ for threads in 1 2; do
     workloads+=("gud|3|--env pass/GUD --algo $algo --set n_envs=32 --set threads=$threads")
   done
   workloads+=("ippo-rnn|2|$ippo_rnn --set threads=$threads")
+  # The MACE recipe at its own batch (E = 128, T = 300: 38,400 env steps an iteration).
+  workloads+=("mace|1|--config configs/mace.toml --set threads=$threads")
 done
 
 field() { # field NAME JSON: a top-level or timing number of a pretty-printed report, or `-`.
