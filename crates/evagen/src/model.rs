@@ -7,11 +7,11 @@ use burn::tensor::Tensor;
 
 use crate::error::Error;
 use crate::eva::latent::{LatentConfig, LatentCritic};
-use crate::nn::{Dense, Init, Net, NetConfig, Recurrence};
+use crate::nn::{Head, Init, Net, NetConfig, Recurrence};
 use crate::ppo::MiniBatch;
 use crate::ppo::loss::{LossCoefs, LossTerms};
 
-/// A value network: a plain [`Net`] on the critic input, EVA-Gen's V_ω(φ(s)), or a linear
+/// A value network: a plain [`Net`] on the critic input, EVA-Gen's V_ω(φ(s)), or a value
 /// head on the actor's features (`network.shared_trunk`).
 // One critic per run, so the size of the larger variant does not matter.
 #[allow(clippy::large_enum_variant)]
@@ -22,7 +22,7 @@ pub enum Critic {
     /// The latent encoder φ and the head V_ω (feed-forward).
     Latent(LatentCritic),
     /// A value head on the actor's trunk: the critic input is the actor's.
-    Head(Dense),
+    Head(Head),
 }
 
 impl Critic {
@@ -37,7 +37,7 @@ impl Critic {
     }
 
     /// The value head on the actor's trunk, if the critic is one.
-    pub fn value_head(&self) -> Option<&Dense> {
+    pub fn value_head(&self) -> Option<&Head> {
         match self {
             Critic::Head(head) => Some(head),
             Critic::Plain(_) | Critic::Latent(_) => None,

@@ -67,6 +67,12 @@ fn ippo_with_a_shared_trunk_solves_the_corridor() {
     check("ippo", &["network.shared_trunk=true", "network.gru=true", "network.chunk_len=10"]);
 }
 
+/// JaxMARL's heads: a hidden layer before the policy's and the value's outputs.
+#[test]
+fn ippo_with_hidden_heads_on_a_shared_trunk_solves_the_corridor() {
+    check("ippo", &["network.shared_trunk=true", "network.head_hidden=32"]);
+}
+
 #[test]
 fn recurrent_mappo_solves_the_corridor() {
     check("mappo", &["network.gru=true", "network.chunk_len=10"]);

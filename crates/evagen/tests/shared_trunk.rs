@@ -21,7 +21,8 @@ fn first_losses(extra: &[&str]) -> [f32; 4] {
 
 #[test]
 fn fused_and_autodiff_paths_agree_on_a_shared_trunk() {
-    for gru in [&[][..], &["network.gru=true", "network.chunk_len=10"]] {
+    let hidden_heads = ["network.gru=true", "network.chunk_len=10", "network.head_hidden=8"];
+    for gru in [&[][..], &["network.gru=true", "network.chunk_len=10"], &hidden_heads] {
         let fused = first_losses(gru);
         let autodiff = first_losses(&[gru, &["fused=false"]].concat());
         eprintln!("{gru:?}: fused {fused:?}, autodiff {autodiff:?}");

@@ -12,8 +12,11 @@
 //! saved with one copy applies to another.
 
 pub mod fused;
+mod head;
 pub mod kernels;
 pub mod narrow_gemm;
+
+pub use head::Head;
 
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::{Device, Tensor, TensorData, activation};
@@ -74,11 +77,13 @@ pub struct NetConfig {
     /// One plain critic for all agents (its input carries the agent id) instead of one per
     /// agent (MACE's independent critics). EVA-Gen's latent critic is always shared.
     pub shared_critic: bool,
-    /// One trunk (dense layers and GRU) for the actor and the critic, each with its own linear
-    /// head on its features, as JaxMARL's IPPO-RNN `ActorCriticRNN` (less its per-head hidden
-    /// layer). Needs a critic on the actor's own inputs (ippo, mace) and
-    /// `shared_critic = shared_actor`.
+    /// One trunk (dense layers and GRU) for the actor and the critic, each with its own head on
+    /// its features, as JaxMARL's IPPO-RNN `ActorCriticRNN`. Needs a critic on the actor's own
+    /// inputs (ippo, mace) and `shared_critic = shared_actor`.
     pub shared_trunk: bool,
+    /// Width of a hidden layer (with the nonlinearity) in every head before its output layer;
+    /// 0: linear heads. JaxMARL's IPPO-RNN heads have 128 ([`Head`]).
+    pub head_hidden: usize,
 }
 
 impl Default for NetConfig {
@@ -95,6 +100,7 @@ impl Default for NetConfig {
             shared_actor: true,
             shared_critic: true,
             shared_trunk: false,
+            head_hidden: 0,
         }
     }
 }
@@ -283,12 +289,12 @@ impl Gru {
     }
 }
 
-/// One trunk + optional GRU + linear head, for `G` groups.
+/// One trunk + optional GRU + head, for `G` groups.
 #[derive(Module, Debug)]
 pub struct Net {
     trunk: Mlp,
     gru: Option<Gru>,
-    head: Dense,
+    head: Head,
     #[module(skip)]
     groups: usize,
 }
@@ -318,11 +324,12 @@ impl Net {
         let width = if c.layers == 0 { input } else { c.hidden };
         let gru = c.gru.then(|| Gru::new(init, groups, width, c.hidden));
         let width = if c.gru { c.hidden } else { width };
-        Net { trunk, gru, head: Dense::new(init, groups, width, output, head_gain), groups }
+        Net { trunk, gru, head: Head::new(init, groups, width, output, head_gain, c), groups }
     }
 
     /// Matrix-multiply FLOPs of one input row through the network, 2·Σ(in·out) over its dense
-    /// layers (GRU gates included); biases, norms and nonlinearities are not counted.
+    /// layers (GRU gates and the head's hidden layer included); biases, norms and nonlinearities
+    /// are not counted.
     pub fn matmul_flops_per_row(&self) -> u64 {
         let gru = self.gru.as_ref().map_or(0, |g| g.input.flops_per_row() + g.hidden.flops_per_row());
         self.trunk.layers.iter().map(Dense::flops_per_row).sum::<u64>() + gru + self.head.flops_per_row()
@@ -360,7 +367,7 @@ impl Net {
     /// trunk, see [`Net::second_head`]): both heads' outputs `[N, L·B, ·]` and the hidden state.
     pub fn forward_with(
         &self,
-        second: &Dense,
+        second: &Head,
         x: Tensor<3>,
         rec: Option<Recurrence>,
     ) -> (Tensor<3>, Tensor<3>, Option<Tensor<3>>) {
@@ -369,15 +376,14 @@ impl Net {
         (self.apply(&self.head, features.clone(), n, rows), self.apply(second, features, n, rows), h)
     }
 
-    /// A head of `output` values with gain `gain` on this network's features (its groups and
-    /// width): a critic's value head on an actor's trunk.
-    pub fn second_head(&self, init: &mut Init<'_>, output: usize, gain: f32) -> Dense {
-        let [_, width, _] = self.head.weight.val().dims();
-        Dense::new(init, self.groups, width, output, gain)
+    /// A head of `output` values with output gain `gain` on this network's features, shaped as
+    /// its own head (groups, width, hidden layer): a critic's value head on an actor's trunk.
+    pub fn second_head(&self, init: &mut Init<'_>, output: usize, gain: f32) -> Head {
+        self.head.like(init, output, gain)
     }
 
     /// `head` over group-major `features`, reshaped agent-major `[N, rows, out]`.
-    fn apply(&self, head: &Dense, features: Tensor<3>, n: usize, rows: usize) -> Tensor<3> {
+    fn apply(&self, head: &Head, features: Tensor<3>, n: usize, rows: usize) -> Tensor<3> {
         let out = head.forward(features);
         let width = out.dims()[2];
         out.reshape([n, rows, width])
@@ -465,8 +471,12 @@ mod tests {
         let c = NetConfig { hidden: 6, layers: 2, ..NetConfig::default() };
         let net = Net::new(&mut init, 1, 3, 4, 1.0, &c);
         assert_eq!(net.matmul_flops_per_row(), 2 * (3 * 6 + 6 * 6 + 6 * 4));
-        let gru = Net::new(&mut init, 1, 3, 4, 1.0, &NetConfig { gru: true, ..c });
+        let gru = Net::new(&mut init, 1, 3, 4, 1.0, &NetConfig { gru: true, ..c.clone() });
         assert_eq!(gru.matmul_flops_per_row(), 2 * (3 * 6 + 6 * 6 + 6 * 18 + 6 * 18 + 6 * 4));
+        let hidden_heads = Net::new(&mut init, 1, 3, 4, 1.0, &NetConfig { head_hidden: 5, ..c.clone() });
+        assert_eq!(hidden_heads.matmul_flops_per_row(), 2 * (3 * 6 + 6 * 6 + 6 * 5 + 5 * 4));
+        let value = hidden_heads.second_head(&mut init, 1, 1.0);
+        assert_eq!(value.flops_per_row(), 2 * (6 * 5 + 5));
         let x = Tensor::<2>::from_data(
             TensorData::new((0..6).map(|v| v as f32).collect::<Vec<_>>(), [2, 3]),
             &device,

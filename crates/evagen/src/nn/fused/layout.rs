@@ -10,7 +10,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use super::FusedNet;
 use super::gru::GruAt;
-use crate::nn::{Dense, LayerNorm, Net};
+use crate::nn::{Dense, Head, LayerNorm, Net};
 
 /// Where a dense layer's weight `[G × in × out]` and bias `[G × out]` start in the flat vector.
 #[derive(Debug, Clone, Copy)]
@@ -29,6 +29,20 @@ impl DenseAt {
     pub(super) fn b(&self, g: usize) -> Range<usize> {
         let s = self.b + g * self.output;
         s..s + self.output
+    }
+}
+
+/// Where a head's layers start: its hidden layer (if any), then its output layer.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct HeadAt {
+    pub(super) hidden: Option<DenseAt>,
+    pub(super) out: DenseAt,
+}
+
+impl HeadAt {
+    /// Width of the features the head reads.
+    pub(super) fn input(&self) -> usize {
+        self.hidden.map_or(self.out.input, |d| d.input)
     }
 }
 
@@ -77,6 +91,11 @@ impl Builder {
         let [_, input, output] = d.weight.val().dims();
         DenseAt { w: self.push(&d.weight), b: self.push(&d.bias), input, output }
     }
+    fn head(&mut self, h: &Head) -> HeadAt {
+        let hidden = h.hidden.as_ref().map(|d| self.dense(d));
+        let [_, input, output] = h.weight.val().dims();
+        HeadAt { hidden, out: DenseAt { w: self.push(&h.weight), b: self.push(&h.bias), input, output } }
+    }
     fn norm(&mut self, n: &LayerNorm) -> NormAt {
         let features = n.gamma.val().dims()[2];
         NormAt { gamma: self.push(&n.gamma), beta: self.push(&n.beta), features }
@@ -98,7 +117,7 @@ impl FusedNet {
 
     /// The parameters of `net` and of a `second` head on its features (see
     /// [`Net::second_head`]), copied.
-    pub fn with_second(net: &Net, second: Option<&Dense>) -> FusedNet {
+    pub fn with_second(net: &Net, second: Option<&Head>) -> FusedNet {
         let mut b = Builder::default();
         let input_norm = net.trunk.input_norm.as_ref().map(|n| b.norm(n));
         let layers = net.trunk.layers.iter().map(|d| b.dense(d)).collect();
@@ -108,8 +127,8 @@ impl FusedNet {
             hidden: b.dense(&g.hidden),
             norm: b.norm(&g.norm),
         });
-        let head = b.dense(&net.head);
-        let second = second.map(|d| b.dense(d));
+        let head = b.head(&net.head);
+        let second = second.map(|h| b.head(h));
         FusedNet {
             params: b.params,
             slots: b.slots,
@@ -130,7 +149,7 @@ impl FusedNet {
     }
 
     /// Copies the current parameter values of `net` and of its `second` head in.
-    pub fn refresh_with(&mut self, net: &Net, second: Option<&Dense>) {
+    pub fn refresh_with(&mut self, net: &Net, second: Option<&Head>) {
         self.params = FusedNet::with_second(net, second).params;
     }
 
@@ -164,7 +183,7 @@ impl FusedNet {
             || {
                 self.layers
                     .first()
-                    .map_or_else(|| self.gru.map_or(self.head.input, |g| g.input.input), |d| d.input)
+                    .map_or_else(|| self.gru.map_or(self.head.input(), |g| g.input.input), |d| d.input)
             },
             |n| n.features,
         )

@@ -14,7 +14,7 @@ mod layout;
 mod tape;
 
 use gru::GruAt;
-use layout::{DenseAt, NormAt, Slot, pair_mut};
+use layout::{DenseAt, HeadAt, NormAt, Slot, pair_mut};
 use tape::{LayerTape, scratch, sized, sized_norm};
 pub use tape::{Sequence, Tape};
 
@@ -34,9 +34,9 @@ pub struct FusedNet {
     layers: Vec<DenseAt>,
     norms: Vec<NormAt>,
     gru: Option<GruAt>,
-    head: DenseAt,
+    head: HeadAt,
     /// A second head on the same features (a value head on a shared trunk).
-    second: Option<DenseAt>,
+    second: Option<HeadAt>,
 }
 
 impl FusedNet {
@@ -118,14 +118,58 @@ impl FusedNet {
         } else {
             tape.len = 1;
         }
-        let (mut out, mut second) = (std::mem::take(&mut tape.out), std::mem::take(&mut tape.second));
+        let [mut out, mut second, mut act, mut second_act] =
+            [&mut tape.out, &mut tape.second, &mut tape.head_act, &mut tape.second_act].map(std::mem::take);
         let features = self.features(tape);
-        self.dense(&self.head, features, sized(&mut out, rows * self.head.output));
+        self.head_forward(&self.head, features, &mut act, &mut out);
         match &self.second {
-            Some(s) => self.dense(s, features, sized(&mut second, rows * s.output)),
+            Some(s) => self.head_forward(s, features, &mut second_act, &mut second),
             None => second.clear(),
         }
-        (tape.out, tape.second) = (out, second);
+        (tape.out, tape.second, tape.head_act, tape.second_act) = (out, second, act, second_act);
+    }
+
+    /// Head `h` over `features`: its hidden layer's activations into `act` (emptied without
+    /// one), its outputs into `out`.
+    fn head_forward(&self, h: &HeadAt, features: &[f32], act: &mut Vec<f32>, out: &mut Vec<f32>) {
+        let rows = features.len() / h.input();
+        let x = match &h.hidden {
+            Some(d) => {
+                self.dense(d, features, sized(act, rows * d.output));
+                self.activation.forward_slice(act);
+                &act[..]
+            }
+            None => {
+                act.clear();
+                features
+            }
+        };
+        self.dense(&h.out, x, sized(out, rows * h.out.output));
+    }
+
+    /// Head `h`'s backward from its outputs' gradient `d_out`: adds its parameters' gradients
+    /// to `grads` and writes its input features' gradient to `d_features`, through `d_hidden`
+    /// (scratch) with a hidden layer whose activations were `act`.
+    #[allow(clippy::too_many_arguments)]
+    fn head_back(
+        &self,
+        h: &HeadAt,
+        features: &[f32],
+        act: &[f32],
+        d_out: &[f32],
+        grads: &mut [f32],
+        d_hidden: &mut Vec<f32>,
+        d_features: &mut [f32],
+    ) {
+        match &h.hidden {
+            Some(d) => {
+                let dh = scratch(d_hidden, act.len());
+                self.dense_back(&h.out, act, d_out, grads, Some(&mut *dh));
+                self.activation.backward_slice(act, dh);
+                self.dense_back(d, features, dh, grads, Some(d_features));
+            }
+            None => self.dense_back(&h.out, features, d_out, grads, Some(d_features)),
+        }
     }
 
     /// The features the heads read in the tape's last forward pass: the GRU's (normalised)
@@ -201,15 +245,16 @@ impl FusedNet {
         d_input: Option<&mut Vec<f32>>,
     ) {
         assert_eq!(grads.len(), self.params.len(), "gradient layout");
-        let rows = d_out.len() / self.head.output;
+        let rows = d_out.len() / self.head.out.output;
         let mut da = std::mem::take(&mut tape.grad_a);
         let mut db = std::mem::take(&mut tape.grad_b);
+        let mut dh = std::mem::take(&mut tape.grad_head);
         let head_in = self.features(tape);
-        let width = rows * self.head.input;
-        self.dense_back(&self.head, head_in, d_out, grads, Some(scratch(&mut da, width)));
+        let width = rows * self.head.input();
+        self.head_back(&self.head, head_in, &tape.head_act, d_out, grads, &mut dh, scratch(&mut da, width));
         match (&self.second, d_second) {
             (Some(s), Some(d)) => {
-                self.dense_back(s, head_in, d, grads, Some(scratch(&mut db, width)));
+                self.head_back(s, head_in, &tape.second_act, d, grads, &mut dh, scratch(&mut db, width));
                 da[..width].iter_mut().zip(&db[..width]).for_each(|(a, b)| *a += b);
             }
             (None, None) => {}
@@ -254,6 +299,7 @@ impl FusedNet {
         }
         tape.grad_a = da;
         tape.grad_b = db;
+        tape.grad_head = dh;
     }
 
     /// Dense layer `d`'s backward over group-major rows.

@@ -42,8 +42,13 @@ pub struct Tape {
     pub(super) out: Vec<f32>,
     /// The second head's outputs (a value head on the trunk), if the net has one.
     pub(super) second: Vec<f32>,
+    /// The heads' hidden-layer activations (empty for linear heads).
+    pub(super) head_act: Vec<f32>,
+    pub(super) second_act: Vec<f32>,
     pub(super) grad_a: Vec<f32>,
     pub(super) grad_b: Vec<f32>,
+    /// The gradient of a head's hidden layer.
+    pub(super) grad_head: Vec<f32>,
     pub(super) gru_scratch: GruScratch,
 }
 

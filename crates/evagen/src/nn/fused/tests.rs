@@ -120,8 +120,15 @@ fn gru_across_chunk_steps_and_resets_matches_burn() {
 }
 
 #[test]
+fn heads_with_a_hidden_layer_match_burn() {
+    matches_burn(NetConfig { head_hidden: 6, ..mlp() }, 1, 2, 1);
+    matches_burn(NetConfig { head_hidden: 4, activation: Activation::Tanh, layers: 0, ..mlp() }, 2, 2, 1);
+    matches_burn(NetConfig { head_hidden: 5, gru: true, layer_norm: false, ..mlp() }, 1, 2, 3);
+}
+
+#[test]
 fn gradients_match_finite_differences() {
-    let c = NetConfig { gru: true, activation: Activation::Tanh, ..mlp() };
+    let c = NetConfig { gru: true, activation: Activation::Tanh, head_hidden: 4, ..mlp() };
     let case = case(&c, 2, 2, 3, 2, 9);
     let fused = FusedNet::of(&case.net);
     let mut tape = Tape::default();

@@ -17,7 +17,7 @@ use super::loss::LossCoefs;
 use super::loss_grad::{LossSums, PolicySamples, ValueSamples, policy_grad, value_grad};
 use super::{HostBatch, Rollout};
 use crate::nn::fused::{FusedNet, Sequence, Tape};
-use crate::nn::{Dense, Net};
+use crate::nn::{Head, Net};
 
 /// One worker's buffers.
 #[derive(Debug, Default)]
@@ -180,7 +180,7 @@ impl FusedLearner {
     ///
     /// # Panics
     /// If there is neither a critic chain nor a value head, or both.
-    pub fn new(actor: &Net, value_head: Option<&Dense>, critic: &[&Net], parts: usize) -> FusedLearner {
+    pub fn new(actor: &Net, value_head: Option<&Head>, critic: &[&Net], parts: usize) -> FusedLearner {
         assert_ne!(value_head.is_some(), !critic.is_empty(), "a value head or a critic chain");
         FusedLearner {
             actor: FusedNet::with_second(actor, value_head),
@@ -229,7 +229,7 @@ impl FusedLearner {
 
     /// Copies the current parameters of `actor` (with its `value_head`) and of the critic chain
     /// in.
-    pub fn refresh(&mut self, actor: &Net, value_head: Option<&Dense>, critic: &[&Net]) {
+    pub fn refresh(&mut self, actor: &Net, value_head: Option<&Head>, critic: &[&Net]) {
         self.actor.refresh_with(actor, value_head);
         self.critic.iter_mut().zip(critic).for_each(|(f, c)| f.refresh(c));
     }

@@ -190,5 +190,8 @@ fn shared_trunk_gradient_equals_autodiff() {
     let c = NetConfig { hidden: 8, gru: true, layers: 1, shared_trunk: true, ..NetConfig::default() };
     matches_autodiff(c.clone(), Shape::Head, 2, ROWS_PER_PASS);
     matches_autodiff(NetConfig { shared_actor: false, ..c.clone() }, Shape::Head, 1, 16);
-    matches_autodiff(NetConfig { gru: false, ..c }, Shape::Head, 2, 4);
+    matches_autodiff(NetConfig { gru: false, ..c.clone() }, Shape::Head, 2, 4);
+    // JaxMARL's heads exactly: a hidden layer in the policy head and in the value head.
+    matches_autodiff(NetConfig { head_hidden: 6, ..c.clone() }, Shape::Head, 2, 16);
+    matches_autodiff(NetConfig { head_hidden: 6, gru: false, shared_actor: false, ..c }, Shape::Head, 1, 4);
 }
