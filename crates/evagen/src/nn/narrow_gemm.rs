@@ -6,8 +6,9 @@
 //! micro-kernel reads the operands where they lie: `b` is row-major with contiguous rows (the
 //! layer's weights, or the output gradient), so a row of it is 1–4 vector loads, and `a` is read
 //! one element at a time, broadcast, from its rows (`a·b`) or its columns (`aᵀ·b`, the weight
-//! gradient). Six rows of `c` times up to 64 columns stay in 24 registers while `k` runs; `k`
-//! is cut into blocks of [`KC`] so that a block of both operands stays in the L1 cache.
+//! gradient). Six rows of `c` times up to 64 columns stay in 24 registers while `k` runs (the
+//! last 1–5 rows of `c` in one tile of their own, which loads each vector of `b` once for all of
+//! them); `k` is cut into blocks of [`KC`] so that a block of both operands stays in the L1 cache.
 //!
 //! Every element of `c` is one chain of fused multiply-adds over `k` in ascending order,
 //! started from [`Start`]: no lane or blocking choice changes a result, and [`reference`]
@@ -76,7 +77,7 @@ pub fn product(m: usize, k: usize, n: usize, a: &[f32], a_t: bool, b: &[f32], st
                 let nr = NR.min(n - j0);
                 let mut i0 = 0;
                 while i0 < m {
-                    let mr = if m - i0 >= MR { MR } else { 1 };
+                    let mr = MR.min(m - i0);
                     let tile = Tile {
                         a: a.as_ptr().add(i0 * rsa + p0 * csa),
                         rsa,
@@ -94,15 +95,14 @@ pub fn product(m: usize, k: usize, n: usize, a: &[f32], a_t: bool, b: &[f32], st
                             Start::Row(row) => Origin::Row(row.as_ptr().add(j0)),
                         },
                     };
-                    match (mr, nr.div_ceil(16)) {
-                        (MR, 4) => micro::<MR, 4>(&tile),
-                        (MR, 3) => micro::<MR, 3>(&tile),
-                        (MR, 2) => micro::<MR, 2>(&tile),
-                        (MR, _) => micro::<MR, 1>(&tile),
-                        (_, 4) => micro::<1, 4>(&tile),
-                        (_, 3) => micro::<1, 3>(&tile),
-                        (_, 2) => micro::<1, 2>(&tile),
-                        (_, _) => micro::<1, 1>(&tile),
+                    let nv = nr.div_ceil(16);
+                    match mr {
+                        MR => columns::<MR>(nv, &tile),
+                        5 => columns::<5>(nv, &tile),
+                        4 => columns::<4>(nv, &tile),
+                        3 => columns::<3>(nv, &tile),
+                        2 => columns::<2>(nv, &tile),
+                        _ => columns::<1>(nv, &tile),
                     }
                     i0 += mr;
                 }
@@ -145,6 +145,24 @@ enum Origin {
     C,
     /// The start row at the tile's first column.
     Row(*const f32),
+}
+
+/// [`micro`] for an `R`-row tile of `nv` vectors.
+///
+/// # Safety
+/// As [`micro`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn columns<const R: usize>(nv: usize, t: &Tile) {
+    // SAFETY: the caller's contract.
+    unsafe {
+        match nv {
+            4 => micro::<R, 4>(t),
+            3 => micro::<R, 3>(t),
+            2 => micro::<R, 2>(t),
+            _ => micro::<R, 1>(t),
+        }
+    }
 }
 
 /// `c[r][v] = Σ_p a(r, p)·b(p, v) (+ c)` as one FMA chain per element.
@@ -221,8 +239,19 @@ mod tests {
             eprintln!("no AVX-512F: the kernel is not used on this machine");
             return;
         }
-        // Row tails (m mod 6), column tails (n mod 16, n mod 64) and k across blocks.
-        for &(m, k, n) in &[(1, 1, 1), (6, 64, 64), (13, 64, 64), (7, 130, 5), (64, 200, 80), (20, 3, 81)] {
+        // Row tails (m mod 6 from 1 to 5), column tails (n mod 16, n mod 64), k across blocks.
+        let shapes = [
+            (1, 1, 1),
+            (6, 64, 64),
+            (13, 64, 64),
+            (7, 130, 5),
+            (64, 200, 80),
+            (20, 3, 81),
+            (3, 9, 33),
+            (11, 17, 48),
+            (32, 128, 128),
+        ];
+        for &(m, k, n) in &shapes {
             let bias = values(n, 17);
             for a_t in [false, true] {
                 for start in [Start::Zero, Start::C, Start::Row(&bias)] {
