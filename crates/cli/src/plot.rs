@@ -142,6 +142,11 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
             };
             of_group.push(curve);
         }
+        if of_group.iter().all(|c| c.is_empty()) {
+            let what = args.column.as_deref().unwrap_or("evaluation");
+            eprintln!("{} {}: its runs have no `{what}` values; not drawn", group.env, group.label);
+            continue;
+        }
         let seeds = group.runs.len();
         let mut label =
             format!("{} {} ({seeds} seed{})", group.env, group.label, if seeds == 1 { "" } else { "s" });
@@ -161,6 +166,9 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
         Axis::Percent => (0.0, 100.0),
         Axis::Free(_) => (f64::NEG_INFINITY, f64::INFINITY),
     };
+    if curves.is_empty() {
+        bail!("no run under the given directories has values to draw");
+    }
     let bands: Vec<Band> = curves.into_iter().map(|(label, c)| band(label, &c, range)).collect();
     let envs: Vec<&str> = {
         let mut e: Vec<&str> = groups.iter().map(|g| g.env.as_str()).collect();

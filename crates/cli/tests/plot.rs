@@ -66,6 +66,38 @@ fn plots_fixture_runs_to_png_and_svg_and_refuses_bad_input() {
     let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "loss/entropy"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(std::fs::read_to_string(&svg).unwrap().contains("training loss/entropy (per iteration)"));
+    // A column some methods never log (an exploration bonus's term): their groups are left out
+    // of the plot and its legend, with a note; none with values at all is an error.
+    for (k, seed) in ["mappo/seed0", "mappo/seed1", "eva-gen/seed0"].iter().enumerate() {
+        let novelty = if seed.starts_with("mappo") { format!("0.{k}") } else { String::new() };
+        let log = format!("env_steps,iteration,reward/novelty\n1000,1,{novelty}\n2000,2,{novelty}\n");
+        std::fs::write(runs.join("pass/PFS").join(seed).join("train.csv"), log).unwrap();
+    }
+    let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "reward/novelty"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("1 curve from 3 runs"));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("pass/PFS eva-gen: its runs have no `reward/novelty` values")
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("pass/PFS mappo (2 seeds)") && !text.contains("pass/PFS eva-gen"));
+    for seed in ["mappo/seed0", "mappo/seed1"] {
+        std::fs::write(
+            runs.join("pass/PFS").join(seed).join("train.csv"),
+            "env_steps,iteration,reward/novelty\n1000,1,\n",
+        )
+        .unwrap();
+    }
+    let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "reward/novelty"]);
+    assert!(
+        !out.status.success()
+            && String::from_utf8_lossy(&out.stderr).contains("no run under the given directories has values")
+    );
+    for (k, seed) in ["mappo/seed0", "mappo/seed1", "eva-gen/seed0"].iter().enumerate() {
+        let log = format!("env_steps,iteration,loss/entropy\n1000,1,1.{k}\n2000,2,0.{k}\n");
+        std::fs::write(runs.join("pass/PFS").join(seed).join("train.csv"), log).unwrap();
+    }
     let out = plot(&[runs_arg, "--out", svg.to_str().unwrap(), "--column", "loss/valeu"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
