@@ -129,15 +129,12 @@ mod tests {
         let head = Head::new(&mut init, 1, 2, 1, 1.0, &c);
         let hidden = head.hidden.as_ref().expect("a hidden layer");
         let x = Tensor::<3>::from_data(TensorData::new(vec![1.0, -2.0], [1, 1, 2]), &device);
-        let by_hand = activation_relu(hidden.forward(x.clone())).matmul(head.weight.val()) + head.bias.val();
+        let by_hand =
+            Activation::Relu.apply(hidden.forward(x.clone())).matmul(head.weight.val()) + head.bias.val();
         let got: Vec<f32> = head.forward(x).into_data().try_into_vec().unwrap();
         assert_eq!(got, by_hand.into_data().try_into_vec::<f32>().unwrap());
         assert_eq!((head.input_width(), head.flops_per_row()), (2, 2 * (2 * 3 + 3)));
         let value = head.like(&mut init, 1, 1.0);
         assert_eq!(value.hidden.as_ref().map(|d| d.weight.val().dims()), Some([1, 2, 3]));
-    }
-
-    fn activation_relu(x: Tensor<3>) -> Tensor<3> {
-        burn::tensor::activation::relu(x)
     }
 }
