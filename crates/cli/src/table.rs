@@ -52,6 +52,10 @@ pub struct TableArgs {
     /// and no ER), an empty field where the paper gives none.
     #[arg(long, value_name = "FILE")]
     paper: Option<PathBuf>,
+    /// The probability of improvement for every pair of methods (P(A > B) for A left of B),
+    /// not only EVA-Gen against each other method.
+    #[arg(long)]
+    all_pairs: bool,
 }
 
 /// Where a metric comes from.
@@ -261,7 +265,15 @@ pub fn run(args: &TableArgs) -> Result<()> {
         eprintln!("no run of the sweep has reached its budget under {} yet", roots_text(&roots));
     }
     let paper = args.paper.as_deref().map(Paper::read).transpose()?;
-    let table = Filled { sweep: &sweep, algos, cells, ci: args.ci, protocol: &args.protocol, paper };
+    let table = Filled {
+        sweep: &sweep,
+        algos,
+        cells,
+        ci: args.ci,
+        protocol: &args.protocol,
+        paper,
+        all_pairs: args.all_pairs,
+    };
     let text = match args.format.as_str() {
         "md" => table.markdown(),
         "tex" => table.latex(),

@@ -90,6 +90,9 @@ fn the_table_fills_cells_by_hand_and_matches_its_golden_files() {
         assert!(md.contains(want), "missing {want:?} in\n{md}");
     }
     assert_eq!(md, golden("table.md", &md));
+    // Every pair, left column first: MAPPO against EVA-Gen is the complement of the line above.
+    let pairs = table(&dir, &["--all-pairs"]);
+    assert!(pairs.contains("P(mappo > eva-gen) = 0.25") && !pairs.contains("P(eva-gen > mappo)"), "{pairs}");
     let tex = table(&dir, &["--format", "tex"]);
     assert_eq!(tex, golden("table.tex", &tex));
     let csv = table(&dir, &["--format", "csv"]);

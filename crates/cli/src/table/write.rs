@@ -1,5 +1,6 @@
 //! Writing a filled table: Markdown, LaTeX, CSV and marl-eval JSON, with the aggregate lines
-//! (IQM and its CI per method, P(EVA-Gen > X)) and, with `--paper`, the paper's numbers.
+//! (IQM and its CI per method, P(EVA-Gen > X) or P(A > B) for every pair) and, with `--paper`,
+//! the paper's numbers.
 
 use std::collections::BTreeMap;
 
@@ -23,6 +24,8 @@ pub(super) struct Filled<'a> {
     pub protocol: &'a str,
     /// The paper's numbers to print beside ours.
     pub paper: Option<Paper>,
+    /// Whether the aggregate gives P(A > B) for every pair of methods, not only EVA-Gen's.
+    pub all_pairs: bool,
 }
 
 /// `mean ± std` (one seed: the value alone), with `[lo, hi]` when asked.
@@ -111,8 +114,8 @@ impl Filled<'_> {
             .collect()
     }
 
-    /// The aggregate lines: IQM with its CI per method, and P(EVA-Gen > X) (one suite's metric
-    /// direction: the first env's).
+    /// The aggregate lines: IQM with its CI per method, and P(EVA-Gen > X) or, with
+    /// `all_pairs`, P(A > B) for A left of B (one suite's metric direction: the first env's).
     fn aggregate(&self) -> Vec<String> {
         let (sweep, algos) = (self.sweep, &self.algos);
         let per_algo = self.scores();
@@ -132,14 +135,17 @@ impl Filled<'_> {
                 tasks.len()
             ));
         }
-        if let Some(eva) = algos.iter().position(|a| a == "eva-gen") {
-            let higher = suite(&sweep.envs[0]).1[0].higher_is_better;
-            for (b, name) in algos.iter().enumerate().filter(|(b, _)| *b != eva) {
-                let (x, y) =
-                    if higher { (&per_algo[eva], &per_algo[b]) } else { (&per_algo[b], &per_algo[eva]) };
-                if let Some(p) = probability_of_improvement(x, y) {
-                    lines.push(format!("P(eva-gen > {name}) = {p:.2}"));
-                }
+        let higher = suite(&sweep.envs[0]).1[0].higher_is_better;
+        let eva = algos.iter().position(|a| a == "eva-gen");
+        let pairs: Vec<(usize, usize)> = match (self.all_pairs, eva) {
+            (true, _) => (0..algos.len()).flat_map(|a| (a + 1..algos.len()).map(move |b| (a, b))).collect(),
+            (false, Some(eva)) => (0..algos.len()).filter(|&b| b != eva).map(|b| (eva, b)).collect(),
+            (false, None) => Vec::new(),
+        };
+        for (a, b) in pairs {
+            let (x, y) = if higher { (&per_algo[a], &per_algo[b]) } else { (&per_algo[b], &per_algo[a]) };
+            if let Some(p) = probability_of_improvement(x, y) {
+                lines.push(format!("P({} > {}) = {p:.2}", algos[a], algos[b]));
             }
         }
         lines
