@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""One Markdown row per completed run under ROOT (each directory whose summary.json says so; the
-others are named on stderr), sorted by path: env, method label, seed, env steps, final greedy SR %, final sampled SR %, best greedy SR %,
-the first greedy evaluation at SR >= 80% and >= 90% (env steps), the iteration time (perf.csv's
-rollout_s + update_s summed: evaluations and checkpoints left out) with the env-steps/s it gives,
-and how many processes ran the run (1 + its resumes in meta.json).
+"""One Markdown row per completed run under ROOT (each directory whose summary.json says so;
+the others are named on stderr), sorted by path: env, method label, seed, env steps, final
+greedy SR %, final sampled SR %, best greedy SR %, the first greedy evaluation at SR >= 80% and
+>= 90% (env steps), the iteration time (perf.csv's rollout_s + update_s summed: evaluations and
+checkpoints left out) with the env-steps/s it gives, and how many processes ran the run (1 + its
+resumes in meta.json).
 
 Usage: scripts/run_rows.py ROOT
 """
@@ -25,8 +26,7 @@ def first(evals, threshold):
     return f"{int(hit['env_steps']) / 1e6:.2f} M" if hit else "never"
 
 
-def row(run):
-    summary = json.load(open(os.path.join(run, "summary.json")))
+def row(run, summary):
     meta = json.load(open(os.path.join(run, "meta.json")))
     evals = table(os.path.join(run, "eval.csv"))
     perf = table(os.path.join(run, "perf.csv"))
@@ -59,9 +59,10 @@ def main(argv):
     for d, _, files in sorted(os.walk(argv[0])):
         if "summary.json" not in files:
             continue
-        status = json.load(open(os.path.join(d, "summary.json")))["status"]
+        summary = json.load(open(os.path.join(d, "summary.json")))
+        status = summary["status"]
         if status == "completed":
-            print(row(d))
+            print(row(d, summary))
         else:
             print(f"{d}: {status}, left out", file=sys.stderr)
 
