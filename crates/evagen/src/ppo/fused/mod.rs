@@ -58,14 +58,21 @@ struct Job<'a> {
     targets: &'a [f32],
     coefs: &'a LossCoefs,
     scale: f32,
-    rows_per_pass: usize,
+    /// Rows per pass, if a test fixed them.
+    rows_per_pass: Option<usize>,
     input_grads: bool,
 }
 
-/// Samples a worker runs forward and backward at a time: a piece is cut into passes of at most
-/// this many rows (whole sequences), whose gradients add up, so that the buffers of one pass
-/// stay in the core's cache.
-pub const ROWS_PER_PASS: usize = 2048;
+/// Samples a worker runs forward and backward at a time with feed-forward nets: a piece is cut
+/// into passes of at most this many rows, whose gradients add up, so that the buffers of one
+/// pass stay in the core's cache. 512 rather than 2048 made MAPPO's MLP about 10 % faster
+/// (results/training_throughput.md, "Passes of 512 rows").
+pub const ROWS_PER_PASS: usize = 512;
+
+/// [`ROWS_PER_PASS`] for recurrent nets (passes of whole sequences): each step's products have
+/// only a pass's sequences as rows, and with fewer of them the products cost more than the
+/// cache saves (JaxMARL's IPPO-RNN settings on 3m ran 0.6× as fast at 512).
+pub const RECURRENT_ROWS_PER_PASS: usize = 2048;
 
 impl Worker {
     /// Adds the gradient of `units`' part of the loss to zeroed gradients, pass by pass.
@@ -79,7 +86,9 @@ impl Worker {
             reset(g, net.len());
         }
         let per_unit = job.rollout.dims.agents * job.len;
-        for pass in units.chunks((job.rows_per_pass / per_unit).max(1)) {
+        let rows =
+            job.rows_per_pass.unwrap_or(if job.len > 1 { RECURRENT_ROWS_PER_PASS } else { ROWS_PER_PASS });
+        for pass in units.chunks((rows / per_unit).max(1)) {
             self.accumulate(job, pass);
         }
     }
@@ -170,7 +179,9 @@ pub struct FusedLearner {
     critic_grads: Vec<Vec<f32>>,
     actor_tape: Tape,
     critic_tape: Tape,
-    rows_per_pass: usize,
+    /// Rows per pass, if a test fixed them (else [`ROWS_PER_PASS`] or
+    /// [`RECURRENT_ROWS_PER_PASS`]).
+    rows_per_pass: Option<usize>,
     inputs: InputGradients,
 }
 
@@ -190,16 +201,16 @@ impl FusedLearner {
             critic_grads: Vec::new(),
             actor_tape: Tape::default(),
             critic_tape: Tape::default(),
-            rows_per_pass: ROWS_PER_PASS,
+            rows_per_pass: None,
             inputs: InputGradients::default(),
         }
     }
 
-    /// The same learner running at most `rows` samples per pass (default [`ROWS_PER_PASS`]);
-    /// tests use it to cut small minibatches into several passes.
+    /// The same learner running at most `rows` samples per pass (default [`ROWS_PER_PASS`] or
+    /// [`RECURRENT_ROWS_PER_PASS`]); tests use it to cut small minibatches into several passes.
     #[cfg(test)]
     pub fn with_rows_per_pass(self, rows: usize) -> FusedLearner {
-        FusedLearner { rows_per_pass: rows, ..self }
+        FusedLearner { rows_per_pass: Some(rows), ..self }
     }
 
     /// One acting step of the actor over agent-major rows (see [`FusedNet::step`]).

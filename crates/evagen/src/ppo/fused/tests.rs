@@ -156,10 +156,10 @@ fn per_agent_mlp_gradient_equals_autodiff_in_two_parts() {
 #[test]
 fn shared_gru_gradient_equals_autodiff_over_chunks_with_resets() {
     let c = NetConfig { hidden: 8, gru: true, activation: Activation::Tanh, ..NetConfig::default() };
-    matches_autodiff(c.clone(), Shape::Plain, 1, ROWS_PER_PASS);
+    matches_autodiff(c.clone(), Shape::Plain, 1, RECURRENT_ROWS_PER_PASS);
     // Two sequences of 2 agents × 4 steps per pass: three passes in one piece.
     matches_autodiff(c.clone(), Shape::Plain, 1, 16);
-    matches_autodiff(c, Shape::Plain, 3, ROWS_PER_PASS);
+    matches_autodiff(c, Shape::Plain, 3, RECURRENT_ROWS_PER_PASS);
 }
 
 #[test]
@@ -175,7 +175,7 @@ fn mace_networks_gradient_equals_autodiff() {
         shared_critic: false,
         ..NetConfig::default()
     };
-    matches_autodiff(c, Shape::Plain, 2, ROWS_PER_PASS);
+    matches_autodiff(c, Shape::Plain, 2, RECURRENT_ROWS_PER_PASS);
 }
 
 #[test]
@@ -188,7 +188,7 @@ fn critic_chain_gradient_equals_autodiff() {
 #[test]
 fn shared_trunk_gradient_equals_autodiff() {
     let c = NetConfig { hidden: 8, gru: true, layers: 1, shared_trunk: true, ..NetConfig::default() };
-    matches_autodiff(c.clone(), Shape::Head, 2, ROWS_PER_PASS);
+    matches_autodiff(c.clone(), Shape::Head, 2, RECURRENT_ROWS_PER_PASS);
     matches_autodiff(NetConfig { shared_actor: false, ..c.clone() }, Shape::Head, 1, 16);
     matches_autodiff(NetConfig { gru: false, ..c.clone() }, Shape::Head, 2, 4);
     // JaxMARL's heads exactly: a hidden layer in the policy head and in the value head.
