@@ -89,7 +89,9 @@ fn mappo_on_the_autodiff_path_solves_the_corridor() {
 /// At the defaults (a 32-dim latent, the flow belief, standardised latents, aux_lr 3e-4, 256-row
 /// denoiser batches). Measured (`scan_seeds` below), seeds 0–7, with matrixmultiply's products: 64640, 20480, 4160,
 /// 4160, 1920, never, 2560, 9280 env steps; with the AVX-512 products of `nn::narrow_gemm`
-/// (another summation order): 34880, never, 4160, 4160, 1920, never, 2560, 9280. So 2 of 3. With 128-row batches seeds 0
+/// (another summation order): 34880, never, 4160, 4160, 1920, never, 2560, 9280; with passes of 512
+/// rows (7cc18b3, rows enter the weight gradients in another order): 105920, never, 4160, 4160,
+/// 1920, never, 2560, 9280. So 2 of 3. With 128-row batches seeds 0
 /// and 1 never got there within 96 k; at aux_lr 1e-3 (the default before results/
 /// eva_gen_gridworld.md's grid) 6400, 3840 and 3840. Before the flow belief and the
 /// standardised latents, seed 0 never held SR ≥ 0.9 within 128 k at 32 dims: the actor acted on
@@ -120,7 +122,8 @@ fn cmimc_solves_the_corridor() {
 /// samples 6 of 8. With the Donsker–Varadhan form per sample (T − log mean e^T, unbounded below)
 /// instead of ExplabOff's JSD form, 2 of 8. With the AVX-512 products of `nn::narrow_gemm`
 /// (another summation order), seeds 0–7 (`scan_seeds`): 960, 16640, never, 2240, 20800, 1920, 13760, 31040
-/// (matrixmultiply's: 960, 19840, 26560, 2240, 28480, 1920, 13760, never). So 2 of 3.
+/// (matrixmultiply's: 960, 19840, 26560, 2240, 28480, 1920, 13760, never); with passes of 512 rows
+/// (7cc18b3): 960, 23360, 22400, 2240, 18240, 1920, 13760, never. So 2 of 3.
 #[test]
 fn explaboff_solves_the_corridor() {
     check_within("explaboff", &[], BUDGET, 2);

@@ -64,9 +64,10 @@ struct Job<'a> {
 }
 
 /// Samples a worker runs forward and backward at a time with feed-forward nets: a piece is cut
-/// into passes of at most this many rows, whose gradients add up, so that the buffers of one
-/// pass stay in the core's cache. 512 rather than 2048 made MAPPO's MLP about 10 % faster
-/// (results/training_throughput.md, "Passes of 512 rows").
+/// into passes of at most this many rows, whose gradients add up, so that more of a pass's
+/// buffers are still in the core's caches when its backward pass reads them. 512 rather than
+/// 2048 made the feed-forward workloads 1.00–1.25× faster (results/training_throughput.md,
+/// "Passes of 512 rows").
 pub const ROWS_PER_PASS: usize = 512;
 
 /// [`ROWS_PER_PASS`] for recurrent nets (passes of whole sequences): each step's products have
