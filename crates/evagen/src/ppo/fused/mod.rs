@@ -87,6 +87,7 @@ impl Worker {
             reset(g, net.len());
         }
         let per_unit = job.rollout.dims.agents * job.len;
+        // Sequences longer than one step are a recurrent net's (feed-forward units are single steps).
         let rows =
             job.rows_per_pass.unwrap_or(if job.len > 1 { RECURRENT_ROWS_PER_PASS } else { ROWS_PER_PASS });
         for pass in units.chunks((rows / per_unit).max(1)) {
